@@ -1,0 +1,76 @@
+"""Numbers shared by the Python code, the NumPy reference and the GLSL shaders.
+
+Each constant is defined here once. The shader loader passes the ``GLSL_DEFINES`` below to every
+shader as ``#define``s, so GLSL never repeats a literal from this file.
+"""
+
+import math
+
+# --- Reconstruction kernel -------------------------------------------------------------------
+#: Standard deviation of a surfel's tangent-plane Gaussian per unit of its disc radius.
+#: radius/sqrt(2) keeps the ripple of the kernel sum on jittered samples at a few percent
+#: (radius/2 gave ~±15 %, DESIGN §3); tests/test_area_weights.py measures it.
+SIGMA_PER_RADIUS = 1.0 / math.sqrt(2.0)
+#: Kernels are truncated at this Mahalanobis radius (in standard deviations) ...
+KERNEL_CUTOFF_SIGMA = 3.0
+#: ... and renormalised by the mass inside it, so every truncated kernel still integrates to 1.
+KERNEL_TRUNCATED_MASS = 1.0 - math.exp(-0.5 * KERNEL_CUTOFF_SIGMA**2)
+
+# --- Screen space ----------------------------------------------------------------------------
+#: Variance (px^2) of the screen-space anti-aliasing prefilter. Zwicker's 1 px^2 over-blurs
+#: minified surfaces against a pixel-box reference; 0.3 px^2 scored ~7 dB better (DESIGN §3).
+DEFAULT_PREFILTER_VARIANCE = 0.3
+#: Largest half-extent of a splat's screen bound, in viewport sizes: larger-than-screen splats
+#: are clipped to this, so a splat at the near plane never asks for a gigantic quad.
+MAX_BOUND_VIEWPORTS = 1.0
+
+# --- Same-surface depth range (DESIGN §3 "What a quick experiment taught") ------------------
+#: Range = clamp(RANGE_TAN_FACTOR * radius * tan(theta), RANGE_MIN_RADII * radius,
+#:               RANGE_MAX_RADII * radius) + RANGE_COC_FACTOR * (CoC radius in scene units).
+RANGE_TAN_FACTOR = 1.5
+RANGE_MIN_RADII = 1.0
+RANGE_MAX_RADII = 8.0
+RANGE_COC_FACTOR = 6.0
+
+# --- Layers and resolve ----------------------------------------------------------------------
+#: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
+MAX_LAYERS = 8
+#: Layers used when the scene needs more than one (lens blur or transparency).
+DEFAULT_LAYER_CAP = 4
+#: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
+EMPTY_COVERAGE = 1e-4
+#: Single-layer resolve: coverage at and above which a pixel is fully opaque (the classic EWA
+#: resolve); below it the surface colour is blended over the background in proportion, so the
+#: silhouette against the empty background stays anti-aliased. 0.25 is about the coverage at the
+#: edge of a silhouette's outermost discs, where the single layer's visibility bound ends.
+OPAQUE_COVERAGE = 0.25
+#: Two consecutive layers are one surface (their sums are merged before compositing) when their
+#: mean depths differ by less than this many times the sum of their mean same-surface ranges.
+LAYER_MERGE_RANGES = 1.0
+
+# --- Shading -------------------------------------------------------------------------------
+#: Lights a scene may have (uniform array size in splat.vert).
+MAX_LIGHTS = 8
+
+# --- Lens ------------------------------------------------------------------------------------
+#: Per-axis standard deviation of the Gaussian standing for the uniform CoC disc, per unit CoC
+#: radius (the variance of a uniform disc of radius R is R^2/4).
+DEFAULT_KAPPA = 0.5
+#: Default number of lens samples of method "accum".
+DEFAULT_ACCUM_SAMPLES = 64
+
+GLSL_DEFINES: dict[str, float | int] = {
+    "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
+    "KERNEL_TRUNCATED_MASS": KERNEL_TRUNCATED_MASS,
+    "MAX_BOUND_VIEWPORTS": MAX_BOUND_VIEWPORTS,
+    "SIGMA_PER_RADIUS": SIGMA_PER_RADIUS,
+    "RANGE_TAN_FACTOR": RANGE_TAN_FACTOR,
+    "RANGE_MIN_RADII": RANGE_MIN_RADII,
+    "RANGE_MAX_RADII": RANGE_MAX_RADII,
+    "RANGE_COC_FACTOR": RANGE_COC_FACTOR,
+    "MAX_LAYERS": MAX_LAYERS,
+    "EMPTY_COVERAGE": EMPTY_COVERAGE,
+    "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
+    "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
+    "MAX_LIGHTS": MAX_LIGHTS,
+}

@@ -1,0 +1,25 @@
+"""Headless OpenGL 4.3 core contexts (EGL first: no display needed)."""
+
+import moderngl
+
+from dofsplat.errors import DofsplatError
+
+GL_REQUIRED = 430
+
+
+def create_headless_context() -> moderngl.Context:
+    """A standalone context through EGL, falling back to the platform default (GLX/WGL/CGL)."""
+    errors = []
+    for kwargs in ({"backend": "egl"}, {}):
+        try:
+            return moderngl.create_standalone_context(require=GL_REQUIRED, **kwargs)
+        except Exception as err:  # moderngl/glcontext raise plain Exceptions per backend
+            errors.append(f"{kwargs.get('backend', 'default')}: {err}")
+    raise DofsplatError(
+        "cannot create an OpenGL 4.3 core context (" + "; ".join(errors) + "); "
+        "install Mesa's EGL (libegl1, libgl1-mesa-dri) for headless rendering"
+    )
+
+
+def gl_renderer(ctx: moderngl.Context) -> str:
+    return f"{ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']})"

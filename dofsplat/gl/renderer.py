@@ -1,0 +1,188 @@
+"""The GPU renderer: a reusable context with the scene's splats resident on it.
+
+Per view: (for each layer: visibility -> accumulation) -> resolve. Methods: "splat" renders the
+centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sample views (the
+ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
+"""
+
+import statistics
+import time
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+
+from dofsplat.frame import Frame
+from dofsplat.gl.context import create_headless_context, gl_renderer
+from dofsplat.gl.passes import (
+    LayerPasses,
+    LayerTarget,
+    LayerTargets,
+    ResolvePass,
+    SetupPass,
+    SplatGeometry,
+    frame_uniforms,
+    read_texture,
+)
+from dofsplat.pipeline import layer_budget, method_frames
+from dofsplat.reference.setup import ScreenSplats
+from dofsplat.scene import Scene
+from dofsplat.scene.camera import coc_radius_px
+from dofsplat.splats import SplatSet, scene_splats
+
+
+@dataclass
+class ViewLayers:
+    """Per-layer read-backs of one view (GL orientation), for tests against the reference."""
+
+    layer_depths: list[np.ndarray] = field(default_factory=list)
+    color_weights: list[np.ndarray] = field(default_factory=list)
+    depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
+    image: np.ndarray | None = None
+
+
+class Renderer:
+    """Renders scenes on one GL context, keeping programs, targets and uploaded splats.
+
+    ``ctx`` may be an existing context (the viewer's window); by default a headless EGL one is
+    made. Uploaded splats are reused while the scene's models are the same objects, so changing
+    the camera, lens or settings (``dofsplat.scene.config.apply_overrides``) costs no upload.
+    """
+
+    def __init__(self, ctx: moderngl.Context | None = None) -> None:
+        self.ctx = ctx or create_headless_context()
+        self.gl_renderer = gl_renderer(self.ctx)
+        self.layer_passes = LayerPasses(self.ctx)
+        self.resolve_pass = ResolvePass(self.ctx)
+        self._setup_pass: SetupPass | None = None
+        self._targets: LayerTargets | None = None
+        self._scene_key: tuple | None = None
+        self._splat_set: SplatSet | None = None
+        self._geometry: SplatGeometry | None = None
+        self.stats: dict[str, object] = {}
+
+    # --- resources ---------------------------------------------------------------------------
+    def _upload(self, scene: Scene) -> SplatSet:
+        key = tuple(id(m) for m in scene.models) + tuple(id(m.surfels) for m in scene.models)
+        if key != self._scene_key:
+            if self._geometry is not None:
+                self._geometry.release()
+            self._splat_set = scene_splats(scene)
+            self._geometry = SplatGeometry(self.ctx, self._splat_set.splats)
+            self._scene_key = key
+        return self._splat_set
+
+    def _layer_targets(self, size: tuple[int, int]) -> LayerTargets:
+        if self._targets is None or self._targets.size != size:
+            if self._targets is not None:
+                self._targets.release()
+            self._targets = LayerTargets(self.ctx, size)
+        return self._targets
+
+    # --- one view ----------------------------------------------------------------------------
+    def _render_view(self, scene: Scene, frame: Frame, keep: ViewLayers | None = None):
+        """Peel layers until the budget is spent or one is empty; resolve. Returns the resolved
+        texture and the number of layers used."""
+        splat_set = self._upload(scene)
+        size = (frame.width, frame.height)
+        targets = self._layer_targets(size)
+        values = frame_uniforms(frame)
+        budget = layer_budget(scene, frame)
+        used: list[LayerTarget] = []
+        previous = None
+        for i in range(budget):
+            target = targets[i]
+            passed = self.layer_passes.visibility(
+                target, previous, self._geometry, values, splat_set.ranges, budget == 1
+            )
+            if passed == 0:
+                break
+            self.layer_passes.accumulation(
+                target, previous, self._geometry, values, splat_set.ranges
+            )
+            used.append(target)
+            previous = target
+        image = self.resolve_pass.run(used, size, scene.render.background, budget == 1)
+        if keep is not None:
+            keep.layer_depths = [read_texture(t.depth) for t in used]
+            keep.color_weights = [read_texture(t.color_weight) for t in used]
+            keep.depth_opacity_ranges = [read_texture(t.depth_opacity_range) for t in used]
+            keep.image = read_texture(image)
+        return image, len(used)
+
+    def view_layers(self, scene: Scene, frame: Frame) -> ViewLayers:
+        """Every layer of one view read back (for tests and debugging)."""
+        keep = ViewLayers()
+        self._render_view(scene, frame, keep)
+        return keep
+
+    def setup(self, scene: Scene, frame: Frame) -> ScreenSplats:
+        """The setup stage's per-splat outputs (transform feedback), for tests."""
+        splat_set = self._upload(scene)
+        if self._setup_pass is None:
+            self._setup_pass = SetupPass(self.ctx)
+        return self._setup_pass.run(self._geometry, frame, splat_set.ranges)
+
+    def frames(self, scene: Scene, method: str | None = None, samples: int | None = None):
+        splat_set = self._upload(scene)
+        return method_frames(
+            scene, splat_set.anchor, method or scene.render.method, samples or scene.render.samples
+        )
+
+    # --- a whole image -----------------------------------------------------------------------
+    def render(self, scene: Scene, *, method: str | None = None, samples: int | None = None,
+               repeat: int = 1) -> np.ndarray:
+        """The image of ``scene`` as (H, W, 4) float32 linear RGBA, rows top to bottom.
+
+        ``repeat`` > 1 renders one warm-up frame and ``repeat`` timed frames (each to
+        ``ctx.finish()``); ``self.stats['frame_ms']`` is their median.
+        """
+        method = method or scene.render.method
+        frames = self.frames(scene, method, samples)
+        times, image, layers = [], None, 0
+        for i in range(1 + repeat if repeat > 1 else 1):
+            start = time.perf_counter()
+            image, layers = self._render_method(scene, method, frames)
+            self.ctx.finish()
+            if repeat == 1 or i > 0:
+                times.append(1e3 * (time.perf_counter() - start))
+        self.stats = self._stats(scene, method, frames, statistics.median(times), layers)
+        return image
+
+    def _render_method(self, scene: Scene, method: str, frames: list[Frame]):
+        if len(frames) == 1:
+            tex, layers = self._render_view(scene, frames[0])
+            return np.flipud(read_texture(tex)).copy(), layers
+        total = np.zeros((frames[0].height, frames[0].width, 4), np.float64)
+        layers = 0
+        for frame in frames:
+            tex, used = self._render_view(scene, frame)
+            total += read_texture(tex)
+            layers = max(layers, used)
+        return np.flipud(total / len(frames)).astype(np.float32), layers
+
+    def _stats(self, scene: Scene, method: str, frames: list[Frame], frame_ms: float,
+               layers: int) -> dict[str, object]:
+        splat_set = self._splat_set
+        eye = frames[0].view_from_local
+        depth = -(splat_set.splats["position"].astype(np.float64) @ eye[2, :3] + eye[2, 3])
+        in_view = (depth >= scene.camera.near) & (depth <= scene.camera.far)
+        coc = coc_radius_px(depth[in_view], scene.camera, scene.lens) if in_view.any() else [0.0]
+        return {
+            "frame_ms": frame_ms,
+            "splats": len(splat_set),
+            "max_coc_px": float(np.max(coc)),
+            "layers": layers,
+            "views": len(frames),
+            "gl_renderer": self.gl_renderer,
+            "method": method,
+            "width": scene.camera.width,
+            "height": scene.camera.height,
+        }
+
+    def release(self) -> None:
+        for obj in (self._geometry, self._targets):
+            if obj is not None:
+                obj.release()
+        self._geometry = self._targets = None
+        self._scene_key = None

@@ -1,0 +1,30 @@
+"""The NumPy reference: the same maths as the shaders, stage by stage, for tests on small images.
+
+``splat_setup`` (splat.vert) -> ``rasterize`` (splat.geom + the fragment kernel) ->
+``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``; ``render_reference``
+runs the layer loop exactly as ``dofsplat.gl.renderer.Renderer`` does.
+"""
+
+from dofsplat.reference.passes import (
+    Fragments,
+    accumulation_pass,
+    rasterize,
+    resolve_pass,
+    visibility_pass,
+)
+from dofsplat.reference.render import ReferenceView, render_reference, render_view
+from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
+
+__all__ = [
+    "Fragments",
+    "Material",
+    "ReferenceView",
+    "ScreenSplats",
+    "accumulation_pass",
+    "rasterize",
+    "render_reference",
+    "render_view",
+    "resolve_pass",
+    "splat_setup",
+    "visibility_pass",
+]

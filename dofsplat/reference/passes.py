@@ -1,0 +1,172 @@
+"""NumPy twins of the per-layer GL passes and the resolve.
+
+Per-pixel buffers here are in GL window orientation (row 0 is the bottom row), exactly as the GPU
+textures read back; only the final image is flipped to rows top-to-bottom (DESIGN §1).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dofsplat.constants import (
+    EMPTY_COVERAGE,
+    KERNEL_CUTOFF_SIGMA,
+    LAYER_MERGE_RANGES,
+    OPAQUE_COVERAGE,
+    SIGMA_PER_RADIUS,
+)
+from dofsplat.frame import Frame
+from dofsplat.reference.setup import ScreenSplats
+
+#: The depth buffer's clear value: nothing there.
+EMPTY_DEPTH = 1.0
+
+
+@dataclass
+class Fragments:
+    """Every fragment inside a splat's 3-sigma cutoff (twin of splat.geom + splat_weight())."""
+
+    pixel: np.ndarray  # (F,) flat index y * W + x
+    splat: np.ndarray  # (F,) splat index
+    weight: np.ndarray  # (F,) rho
+    inside_disc: np.ndarray  # (F,) bool: within the splat's disc on screen (r^2 <= radius^2)
+    view_depth: np.ndarray  # (F,) fragment_view_depth()
+    depth_range: np.ndarray  # (F,)
+
+
+def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
+    """Fragments of the visible splats' bounding quads whose pixel centre lies in the cutoff."""
+    w, h = frame.width, frame.height
+    idx = np.flatnonzero(screen.visible)
+    c, e = screen.center_px[idx], screen.half_extent_px[idx]
+    lo = np.clip(np.ceil(c - e - 0.5), 0, [w, h]).astype(np.int64)
+    hi = np.clip(np.floor(c + e - 0.5) + 1, 0, [w, h]).astype(np.int64)
+    size = np.maximum(hi - lo, 0)
+    count = size[:, 0] * size[:, 1]
+    splat = np.repeat(idx, count)
+    local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    width = np.repeat(size[:, 0], count)
+    x = np.repeat(lo[:, 0], count) + local % np.maximum(width, 1)
+    y = np.repeat(lo[:, 1], count) + local // np.maximum(width, 1)
+    frag_px = np.stack([x + 0.5, y + 0.5], axis=1)
+
+    d = frag_px - screen.center_px[splat]
+    a, b, cc = screen.conic[splat].T
+    r2 = d[:, 0] ** 2 * a + 2 * d[:, 0] * d[:, 1] * b + d[:, 1] ** 2 * cc
+    keep = r2 <= KERNEL_CUTOFF_SIGMA**2
+    splat, frag_px, r2 = splat[keep], frag_px[keep], r2[keep]
+    weight = screen.amplitude[splat] * np.exp(-0.5 * r2)
+    depth = fragment_view_depth(screen, splat, frag_px, frame)
+    return Fragments(
+        pixel=(y[keep] * w + x[keep]),
+        splat=splat,
+        weight=weight,
+        inside_disc=r2 <= 1.0 / SIGMA_PER_RADIUS**2,
+        view_depth=depth,
+        depth_range=screen.depth_range[splat],
+    )
+
+
+def fragment_view_depth(screen: ScreenSplats, splat: np.ndarray, frag_px: np.ndarray,
+                        frame: Frame) -> np.ndarray:
+    """Tangent-plane depth inside the reconstruction disc, the centre depth outside it."""
+    viewport = np.array([frame.width, frame.height], np.float64)
+    ray = np.concatenate(
+        [(frag_px - 0.5 * viewport) / frame.eta - frame.lens_shift, -np.ones((len(splat), 1))],
+        axis=1,
+    )
+    p, u, v = screen.eye_position[splat], screen.eye_axis_u[splat], screen.eye_axis_v[splat]
+    normal = np.cross(u, v)
+    denom = np.sum(normal * ray, axis=1)
+    degenerate = np.abs(denom) < 1e-12 * np.sum(normal * normal, axis=1)
+    t = np.sum(normal * p, axis=1) / np.where(degenerate, 1.0, denom)
+    q = t[:, None] * ray - p
+    uu = np.sum(q * u, axis=1) / np.maximum(np.sum(u * u, axis=1), 1e-300)
+    vv = np.sum(q * v, axis=1) / np.maximum(np.sum(v * v, axis=1), 1e-300)
+    inside = ~degenerate & (t > 0) & (uu**2 + vv**2 <= 1.0 / SIGMA_PER_RADIUS**2)
+    return np.where(inside, t, screen.view_depth[splat])
+
+
+def _near_far_ends(frags: Fragments, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+    near = np.clip((frags.view_depth - frags.depth_range) / frame.depth_scale, 0, 1)
+    far = np.clip((frags.view_depth + frags.depth_range) / frame.depth_scale, 0, 1)
+    return near, far
+
+
+def _not_taken(frags: Fragments, near: np.ndarray, previous_layer_depth: np.ndarray | None):
+    if previous_layer_depth is None:
+        return np.ones(len(near), bool)
+    return near > previous_layer_depth.ravel()[frags.pixel]
+
+
+def visibility_pass(frags: Fragments, frame: Frame, previous_layer_depth: np.ndarray | None,
+                    bound_by_discs_only: bool = False) -> np.ndarray:
+    """The layer's bound per pixel: the nearest far end of the fragments not yet taken (only
+    those inside their splat's disc with ``bound_by_discs_only``), as view depth / depth_scale
+    (EMPTY_DEPTH where there is none). (H, W)."""
+    near, far = _near_far_ends(frags, frame)
+    keep = _not_taken(frags, near, previous_layer_depth)
+    if bound_by_discs_only:
+        keep &= frags.inside_disc
+    depth = np.full(frame.width * frame.height, EMPTY_DEPTH)
+    np.minimum.at(depth, frags.pixel[keep], far[keep])
+    return depth.reshape(frame.height, frame.width)
+
+
+def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
+                      previous_layer_depth: np.ndarray | None,
+                      layer_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sums of (rho c, rho) and (rho depth, rho opacity, rho range, 0) over the fragments of this
+    layer: not taken by an earlier layer, near end at or in front of the layer's bound."""
+    near, _ = _near_far_ends(frags, frame)
+    keep = _not_taken(frags, near, previous_layer_depth)
+    keep &= near <= layer_depth.ravel()[frags.pixel]
+    px, rho, s = frags.pixel[keep], frags.weight[keep], frags.splat[keep]
+    n = frame.width * frame.height
+    color_weight = np.zeros((n, 4))
+    depth_opacity_range = np.zeros((n, 4))
+    for channel, values in enumerate([*(rho[:, None] * screen.color[s]).T, rho]):
+        color_weight[:, channel] = np.bincount(px, values, minlength=n)
+    for channel, values in enumerate(
+        [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.depth_range[keep]]
+    ):
+        depth_opacity_range[:, channel] = np.bincount(px, values, minlength=n)
+    shape = (frame.height, frame.width, 4)
+    return color_weight.reshape(shape), depth_opacity_range.reshape(shape)
+
+
+def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
+                 frame: Frame, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
+    """Normalise, merge layers of one surface, composite front to back over the background.
+    Returns (H, W, 4) RGBA in GL orientation; A is the total coverage 1 - transmittance."""
+    shape = (frame.height, frame.width)
+    composited = np.zeros((*shape, 3))
+    transmittance = np.ones(shape)
+    group_cw = np.zeros((*shape, 4))
+    group_dor = np.zeros((*shape, 3))
+
+    def composite(mask: np.ndarray) -> None:
+        nonlocal composited, transmittance
+        weight = np.where(mask, group_cw[..., 3], 1.0)
+        coverage = weight / OPAQUE_COVERAGE if single_layer_resolve else weight
+        alpha = np.where(mask, np.clip(coverage, 0, 1) * group_dor[..., 1] / weight, 0.0)
+        color = group_cw[..., :3] / weight[..., None]
+        composited = composited + (transmittance * alpha)[..., None] * color
+        transmittance = transmittance * (1 - alpha)
+
+    for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
+        present = cw[..., 3] >= EMPTY_COVERAGE
+        open_group = group_cw[..., 3] >= EMPTY_COVERAGE
+        w = np.where(present, cw[..., 3], 1.0)
+        gw = np.where(open_group, group_cw[..., 3], 1.0)
+        gap = dor[..., 0] / w - group_dor[..., 0] / gw
+        same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
+        close = present & open_group & ~same
+        composite(close)
+        group_cw[close] = 0
+        group_dor[close] = 0
+        group_cw[present] += cw[present]
+        group_dor[present] += dor[present][:, :3]
+    composite(group_cw[..., 3] >= EMPTY_COVERAGE)
+    rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
+    return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)

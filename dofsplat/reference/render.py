@@ -1,0 +1,77 @@
+"""The reference renderer: the layer loop and the methods, in NumPy."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dofsplat.frame import Frame
+from dofsplat.pipeline import layer_budget, method_frames
+from dofsplat.reference.passes import (
+    EMPTY_DEPTH,
+    accumulation_pass,
+    rasterize,
+    resolve_pass,
+    visibility_pass,
+)
+from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
+from dofsplat.scene import Scene
+from dofsplat.splats import SplatSet, scene_splats
+
+
+@dataclass
+class ReferenceView:
+    """Every stage's output for one view (buffers in GL orientation, row 0 at the bottom)."""
+
+    screen: ScreenSplats
+    layer_depths: list[np.ndarray] = field(default_factory=list)
+    color_weights: list[np.ndarray] = field(default_factory=list)
+    depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
+    image: np.ndarray | None = None  # (H, W, 4), GL orientation
+
+
+def screen_splats(splat_set: SplatSet, frame: Frame) -> ScreenSplats:
+    parts = [
+        splat_setup(
+            splat_set.splats[r.first : r.first + r.count],
+            frame,
+            Material(r.model.two_sided, r.model.specular, r.model.shininess),
+        )
+        for r in splat_set.ranges
+    ]
+    return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats, frame)
+
+
+def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceView:
+    """One view through the layer loop: peel until the budget is spent or a layer is empty."""
+    screen = screen_splats(splat_set, frame)
+    view = ReferenceView(screen)
+    frags = rasterize(screen, frame)
+    previous = None
+    budget = layer_budget(scene, frame)
+    for _ in range(budget):
+        depth = visibility_pass(frags, frame, previous, bound_by_discs_only=budget == 1)
+        if np.all(depth >= EMPTY_DEPTH):
+            break
+        cw, dor = accumulation_pass(frags, screen, frame, previous, depth)
+        view.layer_depths.append(depth)
+        view.color_weights.append(cw)
+        view.depth_opacity_ranges.append(dor)
+        previous = depth
+    view.image = resolve_pass(
+        view.color_weights,
+        view.depth_opacity_ranges,
+        frame,
+        np.asarray(scene.render.background),
+        single_layer_resolve=budget == 1,
+    )
+    return view
+
+
+def render_reference(scene: Scene, method: str | None = None, samples: int | None = None):
+    """The image (H, W, 4) float32, rows top to bottom, of ``scene`` by ``method``."""
+    method = method or scene.render.method
+    samples = samples or scene.render.samples
+    splat_set = scene_splats(scene)
+    frames = method_frames(scene, splat_set.anchor, method, samples)
+    image = np.mean([render_view(scene, splat_set, f).image for f in frames], axis=0)
+    return np.flipud(image).astype(np.float32)

@@ -1,0 +1,165 @@
+"""NumPy twin of the splat setup stage (shaders/splat.vert): per splat, culling, shading,
+projection, the DOF-widened screen covariance, its amplitude, the screen bound and the
+same-surface depth range. Float64 throughout; the GPU computes the same in float32."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dofsplat.constants import (
+    KERNEL_CUTOFF_SIGMA,
+    KERNEL_TRUNCATED_MASS,
+    MAX_BOUND_VIEWPORTS,
+    RANGE_COC_FACTOR,
+    RANGE_MAX_RADII,
+    RANGE_MIN_RADII,
+    RANGE_TAN_FACTOR,
+    SIGMA_PER_RADIUS,
+)
+from dofsplat.frame import Frame
+
+
+@dataclass(frozen=True)
+class Material:
+    """Per-model draw state (uniforms on the GPU)."""
+
+    two_sided: bool = False
+    specular: float = 0.0
+    shininess: float = 32.0
+
+
+@dataclass
+class ScreenSplats:
+    """What the setup stage hands the rasteriser, one row per splat (the vs_* outputs)."""
+
+    center_px: np.ndarray  # (N, 2) GL window coordinates (y up)
+    screen_covariance: np.ndarray  # (N, 3) V as (Vxx, Vxy, Vyy)
+    conic: np.ndarray  # (N, 3) V^-1 as (a, b, c)
+    amplitude: np.ndarray  # (N,) rho at the centre
+    half_extent_px: np.ndarray  # (N, 2) conservative 3-sigma bound
+    color: np.ndarray  # (N, 3) shaded linear colour
+    opacity: np.ndarray  # (N,)
+    view_depth: np.ndarray  # (N,) centre view depth z
+    depth_range: np.ndarray  # (N,) same-surface depth range
+    eye_position: np.ndarray  # (N, 3)
+    eye_axis_u: np.ndarray  # (N, 3)
+    eye_axis_v: np.ndarray  # (N, 3)
+    coc_radius_px: np.ndarray  # (N,)
+    visible: np.ndarray  # (N,) bool
+
+    def __len__(self) -> int:
+        return len(self.amplitude)
+
+    @staticmethod
+    def concatenate(parts: "list[ScreenSplats]") -> "ScreenSplats":
+        names = ScreenSplats.__dataclass_fields__
+        return ScreenSplats(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names})
+
+
+def _rows(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return v @ m.T
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(length > 0, v / np.where(length > 0, length, 1.0), 0.0)
+
+
+def shade(splats: np.ndarray, normal: np.ndarray, to_eye: np.ndarray, frame: Frame,
+          material: Material) -> np.ndarray:
+    """Per-surfel Phong (or the colour as is for unlit), as in splat.vert's shade()."""
+    color = splats["color"].astype(np.float64)
+    if frame.shading == 0:
+        return color
+    position = splats["position"].astype(np.float64)
+    out = frame.ambient * color
+    for vector, light_color in zip(frame.light_vector, frame.light_color, strict=True):
+        if not light_color.any():
+            continue
+        if vector[3] > 0.5:
+            to_light = _normalize(vector[:3] - position)
+        else:
+            to_light = -np.broadcast_to(vector[:3] / np.linalg.norm(vector[:3]), position.shape)
+        lambert = np.maximum(np.sum(normal * to_light, axis=1), 0.0)
+        half = _normalize(to_light + to_eye)
+        spec = np.where(
+            lambert > 0, np.maximum(np.sum(normal * half, axis=1), 0.0) ** material.shininess, 0
+        )
+        out += light_color * (lambert[:, None] * color + material.specular * spec[:, None])
+    return out
+
+
+def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material()) -> ScreenSplats:
+    """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
+    position = splats["position"].astype(np.float64)
+    axis_u = splats["axis_u"].astype(np.float64)
+    axis_v = splats["axis_v"].astype(np.float64)
+    m = frame.view_from_local
+    eye = _rows(m[:3, :3], position) + m[:3, 3]
+    eu = _rows(m[:3, :3], axis_u)
+    ev = _rows(m[:3, :3], axis_v)
+    z = -eye[:, 2]
+    zc = np.maximum(z, frame.near)
+
+    normal = np.cross(axis_u, axis_v)
+    normal_len = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.where(normal_len > 0, normal / np.where(normal_len > 0, normal_len, 1), [0, 0, 1])
+    to_eye = _normalize(frame.eye_local - position)
+    facing = np.sum(normal * to_eye, axis=1)
+    if material.two_sided:
+        flip = facing < 0
+        normal[flip] *= -1
+        facing = np.abs(facing)
+    visible = (z >= frame.near) & (z <= frame.far) & (facing >= 0)
+
+    # J: tangent (sigma units) -> pixels, the projection linearised at the centre.
+    scale = frame.eta / zc
+    jxu = scale * (eu[:, 0] + eye[:, 0] / zc * eu[:, 2])
+    jyu = scale * (eu[:, 1] + eye[:, 1] / zc * eu[:, 2])
+    jxv = scale * (ev[:, 0] + eye[:, 0] / zc * ev[:, 2])
+    jyv = scale * (ev[:, 1] + eye[:, 1] / zc * ev[:, 2])
+    coc_px = frame.coc_per_inverse_depth * np.abs(1.0 / zc - frame.inverse_focus)
+    isotropic = frame.prefilter_variance + (frame.kappa * coc_px) ** 2
+    vxx = jxu**2 + jxv**2 + isotropic
+    vxy = jxu * jyu + jxv * jyv
+    vyy = jyu**2 + jyv**2 + isotropic
+    det_v = vxx * vyy - vxy**2
+    visible &= det_v > 0
+    safe_det = np.where(det_v > 0, det_v, 1.0)
+    sigma_area = np.linalg.norm(axis_u, axis=1) * np.linalg.norm(axis_v, axis=1)
+    det_j = np.abs(jxu * jyv - jxv * jyu)
+    det_j_unit = np.where(sigma_area > 0, det_j / np.where(sigma_area > 0, sigma_area, 1), 0)
+    area = splats["area"][:, 0].astype(np.float64)
+    amplitude = area * det_j_unit / (2 * np.pi * np.sqrt(safe_det) * KERNEL_TRUNCATED_MASS)
+
+    viewport = np.array([frame.width, frame.height], np.float64)
+    center = 0.5 * viewport + frame.eta * (eye[:, :2] / zc[:, None] + frame.lens_shift)
+    half = np.minimum(
+        KERNEL_CUTOFF_SIGMA * np.sqrt(np.stack([vxx, vyy], axis=1)), MAX_BOUND_VIEWPORTS * viewport
+    )
+    visible &= np.all(np.abs(center - 0.5 * viewport) < 0.5 * viewport + half, axis=1)
+
+    radius = np.maximum(np.linalg.norm(axis_u, axis=1), np.linalg.norm(axis_v, axis=1))
+    radius /= SIGMA_PER_RADIUS
+    cos_theta = np.maximum(facing, 1e-6)
+    tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
+    depth_range = np.clip(
+        RANGE_TAN_FACTOR * radius * tan_theta, RANGE_MIN_RADII * radius, RANGE_MAX_RADII * radius
+    ) + RANGE_COC_FACTOR * coc_px * zc / frame.eta
+
+    return ScreenSplats(
+        center_px=center,
+        screen_covariance=np.stack([vxx, vxy, vyy], axis=1),
+        conic=np.stack([vyy, -vxy, vxx], axis=1) / safe_det[:, None],
+        amplitude=amplitude,
+        half_extent_px=half,
+        color=shade(splats, normal, to_eye, frame, material),
+        opacity=splats["opacity"][:, 0].astype(np.float64),
+        view_depth=z,
+        depth_range=depth_range,
+        eye_position=eye,
+        eye_axis_u=eu,
+        eye_axis_v=ev,
+        coc_radius_px=coc_px,
+        visible=visible,
+    )

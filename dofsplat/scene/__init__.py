@@ -1,0 +1,69 @@
+"""Scenes: camera, lens, render settings, lights and models, loaded from a TOML file."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dofsplat.constants import DEFAULT_ACCUM_SAMPLES, DEFAULT_PREFILTER_VARIANCE
+from dofsplat.scene.camera import Camera, Lens
+from dofsplat.surfels import Surfels
+
+METHODS = ("splat", "accum", "postfilter")
+SHADINGS = ("unlit", "phong")
+
+
+@dataclass(frozen=True)
+class Light:
+    """A point light (``position`` set) or a directional light (``direction`` set, towards
+    which the light travels). Colour is linear RGB, scaled by ``intensity``."""
+
+    position: tuple[float, float, float] | None = None
+    direction: tuple[float, float, float] | None = None
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    shading: str = "unlit"
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    method: str = "splat"
+    samples: int = DEFAULT_ACCUM_SAMPLES  # lens samples of method "accum"
+    layers: int | None = None  # None: as many as the scene requires (see gl.renderer)
+    prefilter_variance: float = DEFAULT_PREFILTER_VARIANCE  # px^2
+    ambient: float = 0.1  # Phong ambient term, times the surfel colour
+
+
+@dataclass
+class Model:
+    """One model's surfels, already transformed to world space, with its material."""
+
+    name: str
+    surfels: Surfels
+    opacity: float = 1.0
+    two_sided: bool = False  # False: back-facing surfels are culled
+    specular: float = 0.0  # Phong specular weight
+    shininess: float = 32.0
+
+
+@dataclass
+class Scene:
+    camera: Camera = field(default_factory=Camera)
+    lens: Lens = field(default_factory=Lens)
+    render: RenderSettings = field(default_factory=RenderSettings)
+    lights: list[Light] = field(default_factory=list)
+    models: list[Model] = field(default_factory=list)
+    path: Path | None = None
+
+    @property
+    def surfel_count(self) -> int:
+        return sum(len(m.surfels) for m in self.models)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space axis-aligned bounds of all surfel centres."""
+        pts = [m.surfels.position for m in self.models if len(m.surfels)]
+        if not pts:
+            return np.zeros(3), np.zeros(3)
+        allp = np.concatenate(pts)
+        return allp.min(axis=0), allp.max(axis=0)

@@ -1,0 +1,63 @@
+"""Pinhole camera and thin lens (DESIGN §1): view matrix, focal length in pixels, CoC radius."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pyrr
+
+from dofsplat.constants import DEFAULT_KAPPA
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera looking from ``position`` at ``look_at``; image ``width`` x ``height``."""
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    look_at: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov_y: float = 40.0  # degrees, vertical
+    width: int = 320
+    height: int = 240
+    near: float = 0.05
+    far: float = 1000.0
+
+    @property
+    def eta(self) -> float:
+        """Focal length in pixels: eta = H / (2 tan(fov_y / 2))."""
+        return self.height / (2.0 * math.tan(math.radians(self.fov_y) / 2.0))
+
+    def view_matrix(self) -> np.ndarray:
+        """World -> view (eye) 4x4 matrix, column-vector convention (v_eye = M @ v_world)."""
+        # pyrr returns the row-vector (transposed) form; transpose to the column convention.
+        m = pyrr.matrix44.create_look_at(
+            np.asarray(self.position, np.float64),
+            np.asarray(self.look_at, np.float64),
+            np.asarray(self.up, np.float64),
+            dtype=np.float64,
+        )
+        return np.ascontiguousarray(m.T)
+
+
+@dataclass(frozen=True)
+class Lens:
+    """Thin lens: aperture radius ``a`` (scene units; 0 = pinhole) focused at view depth ``P``."""
+
+    aperture_radius: float = 0.0
+    focus_distance: float = math.inf
+    kappa: float = DEFAULT_KAPPA
+
+    @property
+    def inverse_focus(self) -> float:
+        """1/P, 0 for focus at infinity (the form the CoC formula and the shaders use)."""
+        return 0.0 if math.isinf(self.focus_distance) else 1.0 / self.focus_distance
+
+    @property
+    def is_pinhole(self) -> bool:
+        return self.aperture_radius == 0.0
+
+
+def coc_radius_px(view_depth: np.ndarray | float, camera: Camera, lens: Lens) -> np.ndarray:
+    """Circle-of-confusion radius in pixels, R(z) = eta * a * |1/z - 1/P| (DESIGN §1)."""
+    z = np.asarray(view_depth, np.float64)
+    return camera.eta * lens.aperture_radius * np.abs(1.0 / z - lens.inverse_focus)

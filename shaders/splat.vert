@@ -1,0 +1,117 @@
+// Splat setup (NumPy twin: dofsplat.reference.setup.splat_setup). Per surfel: cull, shade,
+// project, build the DOF-widened screen covariance V = J V^r J^T + (prefilter + sigma_dof^2) I,
+// its amplitude and a conservative screen bound, and the same-surface depth range.
+#include "common.glsl"
+
+in vec3 in_position;  // local coordinates (world minus anchor), so far-away scenes keep precision
+in vec3 in_axis_u;    // tangent axes scaled by the reconstruction sigmas: V^r = [u v][u v]^T
+in vec3 in_axis_v;
+in vec3 in_color;     // linear RGB
+in float in_opacity;
+in float in_area;     // area weight A_k
+
+uniform vec3 eye_local;          // this view's eye position in local coordinates
+uniform float near_depth;
+uniform float far_depth;
+uniform float coc_per_inverse_depth;  // eta * aperture radius: R(z) = this * |1/z - 1/P|
+uniform float inverse_focus;
+uniform float kappa;
+uniform float prefilter_variance;
+uniform bool two_sided;
+
+// Per-surfel Phong (shading 1) or the surfel colour as is (shading 0).
+uniform int shading;
+uniform float ambient;
+uniform float specular;
+uniform float shininess;
+uniform int light_count;
+uniform vec4 light_vector[MAX_LIGHTS];  // w = 1: position (local), w = 0: direction of travel
+uniform vec3 light_color[MAX_LIGHTS];   // colour times intensity
+
+out vec2 vs_center_px;
+out vec3 vs_conic;
+out float vs_amplitude;
+out vec2 vs_half_extent_px;
+out vec3 vs_color;
+out float vs_opacity;
+out float vs_view_depth;
+out float vs_depth_range;
+out vec3 vs_eye_position;
+out vec3 vs_eye_axis_u;
+out vec3 vs_eye_axis_v;
+out vec3 vs_screen_covariance;
+out float vs_coc_radius_px;
+out float vs_visible;
+
+vec3 shade(vec3 n, vec3 to_eye) {
+    if (shading == 0) return in_color;
+    vec3 c = ambient * in_color;
+    for (int i = 0; i < light_count; ++i) {
+        vec3 to_light = light_vector[i].w > 0.5
+            ? normalize(light_vector[i].xyz - in_position) : -normalize(light_vector[i].xyz);
+        float lambert = max(dot(n, to_light), 0.0);
+        vec3 h = normalize(to_light + to_eye);
+        float spec = lambert > 0.0 ? pow(max(dot(n, h), 0.0), shininess) : 0.0;
+        c += light_color[i] * (lambert * in_color + specular * spec);
+    }
+    return c;
+}
+
+void main() {
+    vec3 eye = (view_from_local * vec4(in_position, 1.0)).xyz;
+    vec3 eu = mat3(view_from_local) * in_axis_u;
+    vec3 ev = mat3(view_from_local) * in_axis_v;
+    float z = -eye.z;
+    // Culled splats still get finite outputs: the maths below uses a depth clamped to near.
+    float zc = max(z, near_depth);
+
+    vec3 normal = cross(in_axis_u, in_axis_v);
+    float normal_len = length(normal);
+    normal = normal_len > 0.0 ? normal / normal_len : vec3(0.0, 0.0, 1.0);
+    vec3 to_eye = normalize(eye_local - in_position);
+    float facing = dot(normal, to_eye);
+    if (facing < 0.0 && two_sided) { normal = -normal; facing = -facing; }
+
+    // Culling: behind the camera or crossing the near plane, beyond far, back-facing.
+    bool visible = z >= near_depth && z <= far_depth && facing >= 0.0;
+
+    // J: tangent coordinates (in sigma units) -> pixels, the projection linearised at the centre.
+    vec3 row_x = (eta / zc) * vec3(1.0, 0.0, eye.x / zc);
+    vec3 row_y = (eta / zc) * vec3(0.0, 1.0, eye.y / zc);
+    mat2 J = mat2(dot(row_x, eu), dot(row_y, eu), dot(row_x, ev), dot(row_y, ev));  // columns
+    float coc_px = coc_per_inverse_depth * abs(1.0 / zc - inverse_focus);
+    float sigma_dof = kappa * coc_px;
+    mat2 V = J * transpose(J) + (prefilter_variance + sigma_dof * sigma_dof) * mat2(1.0);
+    float det_v = V[0][0] * V[1][1] - V[0][1] * V[1][0];
+    // |det J| per unit tangent area: the axes carry the sigmas, so divide them out.
+    float sigma_area = length(in_axis_u) * length(in_axis_v);
+    float det_j_unit = sigma_area > 0.0 ? abs(determinant(J)) / sigma_area : 0.0;
+    visible = visible && det_v > 0.0;
+
+    vs_center_px = project_px(vec3(eye.xy, -zc));
+    vs_screen_covariance = vec3(V[0][0], V[0][1], V[1][1]);
+    vs_conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
+    vs_amplitude = in_area * det_j_unit / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
+    vs_half_extent_px = min(KERNEL_CUTOFF_SIGMA * sqrt(vec2(V[0][0], V[1][1])),
+                            MAX_BOUND_VIEWPORTS * viewport_px);
+    visible = visible && all(lessThan(abs(vs_center_px - 0.5 * viewport_px),
+                                      0.5 * viewport_px + vs_half_extent_px));
+
+    // Same-surface depth range: the depth a splat spans at its viewing angle, plus the CoC in
+    // scene units (a blurred splat must not split from its neighbours into another layer).
+    float radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
+    float cos_theta = max(facing, 1e-6);
+    float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
+    vs_depth_range = clamp(RANGE_TAN_FACTOR * radius * tan_theta,
+                           RANGE_MIN_RADII * radius, RANGE_MAX_RADII * radius)
+                   + RANGE_COC_FACTOR * coc_px * zc / eta;
+
+    vs_color = shade(normal, to_eye);
+    vs_opacity = in_opacity;
+    vs_view_depth = z;
+    vs_eye_position = eye;
+    vs_eye_axis_u = eu;
+    vs_eye_axis_v = ev;
+    vs_coc_radius_px = coc_px;
+    vs_visible = visible ? 1.0 : 0.0;
+}

@@ -1,0 +1,20 @@
+// Visibility pass of one layer (NumPy twin: dofsplat.reference.passes.visibility_pass): the depth
+// buffer keeps, per pixel, the nearest far end (depth + range) of the fragments not taken by
+// earlier layers. That far end bounds the layer: fragments whose near end lies in front of it
+// belong to the same surface.
+// With a single layer (an opaque view without CoC blur) only the splats' discs bound the layer,
+// as in classic visibility splatting: the anti-aliasing fringe of a silhouette then blends with
+// whatever lies behind it instead of hiding it (no dark rings). With several layers every
+// fragment bounds its layer, so that a blurred fringe becomes a layer of its own.
+#include "common.glsl"
+#include "splat_fragment.glsl"
+
+uniform bool bound_by_discs_only;
+
+void main() {
+    float r2 = splat_radius2();
+    if (!(bound_by_discs_only ? inside_disc(r2) : inside_cutoff(r2))) discard;
+    float depth = fragment_view_depth();
+    if (taken_by_earlier_layer((depth - fs_depth_range) / depth_scale)) discard;
+    gl_FragDepth = (depth + fs_depth_range) / depth_scale;
+}
