@@ -279,6 +279,15 @@ def test_file_model_is_read_relative_to_the_scene_and_transformed(tmp_path):
         0.5, True, 0.3, 8.0)
 
 
+def test_bad_model_file_error_names_the_scene_model_and_row(tmp_path):
+    rows = np.zeros(4, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    rows["x"] = [0.0, 1.0, np.nan, 3.0]
+    PlyData([PlyElement.describe(rows, "vertex")], text=True).write(str(tmp_path / "bad.ply"))
+    message = error_of("[[model]]\nfile = 'bad.ply'", tmp_path)
+    assert message.startswith(f"{SRC}: model[0]: {tmp_path / 'bad.ply'}")
+    assert "row 2" in message
+
+
 def test_shape_model_transform_applies_scale_then_rotation_then_translation():
     text = f"[[model]]\n{SMALL_PLANE}"
     plain = parse(text).models[0].surfels

@@ -105,11 +105,14 @@ class SetupPass:
         self.ctx = ctx
         names = tuple(f"vs_{name}" for name, _ in SETUP_VARYINGS)
         self.program = load_program(ctx, vertex="splat.vert", varyings=names)
+        # Draw calls need a complete framebuffer bound, even with nothing rasterised.
+        self.framebuffer = ctx.simple_framebuffer((1, 1))
 
     def run(self, geometry: SplatGeometry, frame: Frame, ranges) -> ScreenSplats:
         floats = sum(w for _, w in SETUP_VARYINGS)
         out = self.ctx.buffer(reserve=max(geometry.count, 1) * floats * 4)
         set_uniforms(self.program, frame_uniforms(frame))
+        self.framebuffer.use()
         vao = geometry.vertex_array(self.program)
         for r in ranges:
             set_uniforms(self.program, material_uniforms(r.model))

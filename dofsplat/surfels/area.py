@@ -22,10 +22,10 @@ SAME_SIDE_COS = 0.5
 #: jittered samples, 0.7 converges in a few steps (DESIGN §3).
 DAMPING = 0.7
 #: Neighbours (itself included) over which the centre sums run. They must cover the kernel's
-#: support, pi (KERNEL_CUTOFF_SIGMA * SIGMA_PER_RADIUS * radius)^2 / spacing^2 ~ 22 samples at
-#: the estimated radius (1.25 spacing): with 16 the sums miss part of the tail, the weights come
-#: out too large and the mean coverage rose to 1.03 on a jittered plane; 24 gives 0.998.
-AREA_NEIGHBOURS = 24
+#: support, pi (KERNEL_CUTOFF_SIGMA * SIGMA_PER_RADIUS * radius)^2 / spacing^2 ~ 14 samples at
+#: radius = spacing. Radii much larger than the spacing need more (at 1.25 spacing, 16 left
+#: the mean coverage at 1.03 on a jittered plane, 24 at 0.998).
+AREA_NEIGHBOURS = 16
 #: Pairs per batch when evaluating kernels: bounds the temporaries whatever N is.
 _BATCH = 1 << 21
 
@@ -44,7 +44,8 @@ def _pair_kernel(d: np.ndarray, normal_j: np.ndarray, radius_j: np.ndarray) -> n
     var = sigma**2
     ok = (var > 0) & (np.abs(along) <= radius_j) & (tangent_sq <= (KERNEL_CUTOFF_SIGMA**2) * var)
     safe_var = np.where(ok, var, 1.0)
-    value = np.exp(-tangent_sq / (2.0 * safe_var)) / (2.0 * np.pi * safe_var * KERNEL_TRUNCATED_MASS)
+    norm = 2.0 * np.pi * safe_var * KERNEL_TRUNCATED_MASS
+    value = np.exp(-tangent_sq / (2.0 * safe_var)) / norm
     return np.where(ok, value, 0.0)
 
 
@@ -186,9 +187,7 @@ def reconstruct_kernel_sum(
     reach = float(np.max(radius)) * np.hypot(KERNEL_CUTOFF_SIGMA * SIGMA_PER_RADIUS, 1.0)
     if reach <= 0:
         return out
-    pairs = cKDTree(query).sparse_distance_matrix(
-        cKDTree(position), reach, output_type="ndarray"
-    )
+    pairs = cKDTree(query).sparse_distance_matrix(cKDTree(position), reach, output_type="ndarray")
     qi = pairs["i"].astype(np.int64)
     pj = pairs["j"].astype(np.int64)
     for start in range(0, len(qi), _BATCH):

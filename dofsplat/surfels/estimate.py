@@ -20,11 +20,12 @@ _MST_EPS = 1e-6
 #: propagated. Hoppe et al. use ~8; the MST's cost grows with the edge count (16 neighbours
 #: took 12 s for 1M points, 8 take 3 s) while 8 keep sampled surfaces connected.
 ORIENTATION_NEIGHBOURS = 8
-#: Disc radius per unit of estimated sample spacing. With sigma = SIGMA_PER_RADIUS * radius,
-#: radius = spacing left the kernel sum on a plane jittered by +-0.3 spacing at 1st/99th
-#: percentiles 0.88/1.04 (holes between jittered samples); 1.25 gives 0.956/1.032 and discs
-#: that cover the worst gap of such samples (~1.13 spacing). tests/test_area_weights.py.
-RADIUS_PER_SPACING = 1.25
+#: Disc radius per unit of estimated sample spacing. radius = spacing, with sigma =
+#: SIGMA_PER_RADIUS * radius, is what the procedural shapes use and keeps the kernel-sum ripple
+#: on a plane jittered by +-0.15 spacing (the shapes' default jitter 0.3) at 1st/99th
+#: percentiles ~0.955/1.04 (tests/test_area_weights.py). Rougher sampling needs more: at +-0.3
+#: spacing they were 0.88/1.04 with 1.0 and 0.956/1.03 with 1.25 (and 24 area neighbours).
+RADIUS_PER_SPACING = 1.0
 #: Radius given to a single point, which has no neighbour to measure a spacing from.
 LONE_POINT_RADIUS = 1.0
 
@@ -65,9 +66,12 @@ def _seed_signs(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, n_c
     first = np.searchsorted(labels[order], np.arange(n_comp))
     seeds = order[first]
     counts = np.bincount(labels, minlength=n_comp).astype(np.float64)
-    centroid = np.stack(
-        [np.bincount(labels, weights=points[:, a], minlength=n_comp) for a in range(3)], axis=1
-    ) / counts[:, None]
+    centroid = (
+        np.stack(
+            [np.bincount(labels, weights=points[:, a], minlength=n_comp) for a in range(3)], axis=1
+        )
+        / counts[:, None]
+    )
     away = points[seeds] - centroid
     dot = np.einsum("ij,ij->i", away, normals[seeds])
     scale = np.linalg.norm(away, axis=1) + 1e-300

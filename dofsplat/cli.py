@@ -1,0 +1,120 @@
+"""The ``dofsplat`` command line. Every error is one line on stderr and a non-zero exit;
+``--debug`` shows the traceback instead."""
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from dofsplat.errors import DofsplatError
+from dofsplat.scene import METHODS
+
+EXIT_ERROR = 1
+EXIT_INTERRUPTED = 130
+
+
+def _depth(text: str) -> float:
+    """A focus distance: a positive number or 'inf'."""
+    value = float(text)
+    if math.isnan(value):
+        raise argparse.ArgumentTypeError("must be a number or inf")
+    return value
+
+
+def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
+    """The overrides shared by every command that renders a scene (render, view, batch)."""
+    parser.add_argument("scene", nargs="?", help="scene TOML (default: the default scene)")
+    parser.add_argument("--width", type=int)
+    parser.add_argument("--height", type=int)
+    parser.add_argument("--aperture-radius", type=float, help="lens aperture radius, scene units")
+    parser.add_argument("--focus-distance", type=_depth, help="view depth in focus, or 'inf'")
+    parser.add_argument("--kappa", type=float, help="CoC Gaussian sigma per CoC radius")
+    parser.add_argument("--method", choices=METHODS)
+    parser.add_argument("--samples", type=int, help="lens samples of method accum")
+    parser.add_argument("--layers", type=int, help="surface layers to peel (default: as needed)")
+    parser.add_argument("--prefilter-variance", type=float, help="screen prefilter, px^2")
+
+
+def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
+    keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
+            "samples", "layers", "prefilter_variance")
+    return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+
+
+def load_with_overrides(args: argparse.Namespace):
+    from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+
+    scene = load_scene(args.scene or DEFAULT_SCENE_PATH)
+    return apply_overrides(scene, **scene_overrides(args))
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from dofsplat.gl.renderer import Renderer
+    from dofsplat.image_io import check_output_path, write_image
+
+    output = check_output_path(args.output)
+    stats_path = Path(args.stats) if args.stats else None
+    if args.repeat < 1:
+        raise DofsplatError(f"--repeat must be >= 1 (got {args.repeat})")
+    scene = load_with_overrides(args)
+    renderer = Renderer()
+    image = renderer.render(scene, repeat=args.repeat)
+    write_image(output, image)
+    if stats_path is not None:
+        write_json_atomic(stats_path, {**renderer.stats, "scene": str(scene.path or "")})
+    print(f"wrote {output} ({renderer.stats['width']}x{renderer.stats['height']}, "
+          f"{renderer.stats['method']}, {renderer.stats['frame_ms']:.1f} ms)")
+    return 0
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    if not path.parent.is_dir() and str(path.parent):
+        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dofsplat", description="EWA surface splatting with depth of field."
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    render = commands.add_parser("render", help="render a scene to an image")
+    add_scene_overrides(render)
+    render.add_argument("-o", "--output", default="render.png", help="OUT.png or OUT.exr")
+    render.add_argument("--repeat", type=int, default=1,
+                        help="time N frames after one warm-up (frame_ms = median)")
+    render.add_argument("--stats", help="write frame statistics to this JSON file")
+    render.set_defaults(run=cmd_render)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:
+        print("dofsplat: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as err:
+        if args.debug:
+            raise
+        message = str(err) if isinstance(err, DofsplatError) else f"{type(err).__name__}: {err}"
+        print(f"dofsplat: error: {' '.join(message.split())}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Writing images: PNG as sRGB-encoded 8-bit RGB, EXR as linear float RGBA (OpenImageIO).
+
+Writes are atomic: the image goes to a temporary file beside the target, which is renamed over
+it only once complete, so an interrupted or failed write never leaves a half-written file.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from dofsplat.errors import DofsplatError
+
+IMAGE_EXTENSIONS = (".png", ".exr")
+
+
+def check_output_path(path: str | os.PathLike) -> Path:
+    """Validate an output path before any work is done: a known extension, an existing folder."""
+    path = Path(path)
+    if path.suffix.lower() not in IMAGE_EXTENSIONS:
+        raise DofsplatError(
+            f"{path}: unsupported image extension '{path.suffix}' (use {' or '.join(IMAGE_EXTENSIONS)})"
+        )
+    if not path.parent.is_dir() and str(path.parent) != "":
+        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
+    if path.is_dir():
+        raise DofsplatError(f"{path}: is a folder")
+    return path
+
+
+def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
+    """The sRGB encoding (IEC 61966-2-1) of linear values clipped to [0, 1]."""
+    c = np.clip(linear, 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+def write_image(path: str | os.PathLike, rgba: np.ndarray) -> Path:
+    """Write an (H, W, 4) linear float image (rows top to bottom) atomically."""
+    path = check_output_path(path)
+    rgba = np.nan_to_num(np.asarray(rgba, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+    if path.suffix.lower() == ".png":
+        pixels = np.round(linear_to_srgb(rgba[..., :3]) * 255.0).astype(np.uint8)
+    else:
+        pixels = np.ascontiguousarray(rgba)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        buf = oiio.ImageBuf(pixels)
+        if not buf.write(tmp_name):
+            raise DofsplatError(f"{path}: cannot write image: {buf.geterror() or oiio.geterror()}")
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """An image as float32 (H, W, C): PNG values decoded to linear, EXR as stored."""
+    buf = oiio.ImageBuf(str(path))
+    if buf.has_error:
+        raise DofsplatError(f"{path}: cannot read image: {buf.geterror()}")
+    pixels = buf.get_pixels(oiio.FLOAT)
+    if Path(path).suffix.lower() == ".png":
+        pixels = np.where(pixels <= 0.04045, pixels / 12.92, ((pixels + 0.055) / 1.055) ** 2.4)
+    return pixels.astype(np.float32)

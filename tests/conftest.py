@@ -1,0 +1,45 @@
+"""Shared fixtures: one headless GL renderer per test session, and small scenes as dicts."""
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dofsplat.gl.renderer import Renderer
+from dofsplat.scene.config import scene_from_dict
+
+REPO = Path(__file__).resolve().parents[1]
+MODELS = REPO.parent / "shared" / "models"
+
+
+@pytest.fixture(scope="session")
+def renderer() -> Renderer:
+    # No skip: the suite's GPU-vs-NumPy tests are the point; CI provides Mesa EGL (llvmpipe).
+    return Renderer()
+
+
+def make_scene(data: dict, base_dir: Path = REPO):
+    return scene_from_dict(copy.deepcopy(data), base_dir, "<test>")
+
+
+#: A textured card in front of a textured wall: the workhorse of the twin tests (small, fast).
+CARD_OVER_WALL = {
+    "camera": {"position": [0.0, 0.0, 2.0], "look_at": [0.0, 0.0, 0.0], "fov_y": 40.0,
+               "width": 80, "height": 60},
+    "model": [
+        {"shape": "plane", "size": [1.0, 1.0], "spacing": 0.025, "pattern": "checker",
+         "color": [0.9, 0.2, 0.2], "color2": [0.2, 0.3, 0.9], "pattern_scale": 0.125,
+         "rotate_deg": [90.0, 0.0, 0.0], "translate": [0.0, 0.0, 0.0]},
+        {"shape": "plane", "size": [2.5, 2.5], "spacing": 0.05, "pattern": "checker",
+         "color": [0.9, 0.9, 0.8], "color2": [0.2, 0.6, 0.2], "pattern_scale": 0.25,
+         "rotate_deg": [90.0, 0.0, 0.0], "translate": [0.3, 0.0, -1.0]},
+    ],
+}
+
+
+def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """PSNR (dB) of the RGB channels, peak 1, optionally over a boolean pixel mask."""
+    d = (np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]) ** 2
+    mse = d[mask].mean() if mask is not None else d.mean()
+    return float(10 * np.log10(1.0 / max(mse, 1e-20)))
