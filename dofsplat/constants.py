@@ -27,10 +27,14 @@ MAX_BOUND_VIEWPORTS = 1.0
 # --- Same-surface depth range (DESIGN §3 "What a quick experiment taught") ------------------
 #: Range = clamp(RANGE_TAN_FACTOR * radius * tan(theta), RANGE_MIN_RADII * radius,
 #:               RANGE_MAX_RADII * radius) + RANGE_COC_FACTOR * (CoC radius in scene units).
+#: The prototype used 6 CoC radii with a 10 %-of-depth layer merge; with the range-based merge
+#: below, a large factor merges a blurred object with the floor behind it into one layer (blend
+#: instead of occlusion). Against accum (128 samples) on the default scene at 200x150:
+#: factor 6 -> 28.0 dB, 1 -> 31.0 dB, 2 -> 31.7 dB (with LAYER_MERGE_RANGES 0.5), 0 -> 22.0 dB.
 RANGE_TAN_FACTOR = 1.5
 RANGE_MIN_RADII = 1.0
 RANGE_MAX_RADII = 8.0
-RANGE_COC_FACTOR = 6.0
+RANGE_COC_FACTOR = 2.0
 
 # --- Layers and resolve ----------------------------------------------------------------------
 #: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
@@ -45,8 +49,10 @@ EMPTY_COVERAGE = 1e-4
 #: edge of a silhouette's outermost discs, where the single layer's visibility bound ends.
 OPAQUE_COVERAGE = 0.25
 #: Two consecutive layers are one surface (their sums are merged before compositing) when their
-#: mean depths differ by less than this many times the sum of their mean same-surface ranges.
-LAYER_MERGE_RANGES = 1.0
+#: mean depths differ by less than this many times the sum of their mean same-surface ranges
+#: (a range-based rule rather than a fraction of depth, so that a transparent sheet close in
+#: front of a wall is not merged with it; 0.5 measured best of 0.5 / 1 / 1.5, see above).
+LAYER_MERGE_RANGES = 0.5
 
 # --- Shading -------------------------------------------------------------------------------
 #: Lights a scene may have (uniform array size in splat.vert).

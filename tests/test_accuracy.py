@@ -16,7 +16,7 @@ from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scen
 CASES = {
     # scene file, overrides, minimum PSNR (dB) against accum N = 256
     "default": (DEFAULT_SCENE_PATH, {"width": 200, "height": 150}, 30.0),
-    "foreground_background": (DEFAULT_SCENE_PATH.parent / "foreground_background.toml", {}, 28.0),
+    "foreground_background": (DEFAULT_SCENE_PATH.parent / "foreground_background.toml", {}, 39.0),
 }
 
 

@@ -24,6 +24,7 @@ from dofsplat.gl.passes import (
     frame_uniforms,
     read_texture,
 )
+from dofsplat.gl.postfilter import PostfilterPass
 from dofsplat.pipeline import layer_budget, method_frames
 from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Scene
@@ -55,6 +56,7 @@ class Renderer:
         self.layer_passes = LayerPasses(self.ctx)
         self.resolve_pass = ResolvePass(self.ctx)
         self._setup_pass: SetupPass | None = None
+        self._postfilter_pass: PostfilterPass | None = None
         self._targets: LayerTargets | None = None
         self._scene_key: tuple | None = None
         self._splat_set: SplatSet | None = None
@@ -150,6 +152,13 @@ class Renderer:
         return image
 
     def _render_method(self, scene: Scene, method: str, frames: list[Frame]):
+        if method == "postfilter":
+            tex, layers = self._render_view(scene, frames[0])
+            if self._postfilter_pass is None:
+                self._postfilter_pass = PostfilterPass(self.ctx)
+            if layers:  # an empty view is the background, which a blur leaves as it is
+                tex = self._postfilter_pass.run(tex, self._targets[0], frames[0], scene.lens)
+            return np.flipud(read_texture(tex)).copy(), layers
         if len(frames) == 1:
             tex, layers = self._render_view(scene, frames[0])
             return np.flipud(read_texture(tex)).copy(), layers
@@ -164,14 +173,10 @@ class Renderer:
     def _stats(self, scene: Scene, method: str, frames: list[Frame], frame_ms: float,
                layers: int) -> dict[str, object]:
         splat_set = self._splat_set
-        eye = frames[0].view_from_local
-        depth = -(splat_set.splats["position"].astype(np.float64) @ eye[2, :3] + eye[2, 3])
-        in_view = (depth >= scene.camera.near) & (depth <= scene.camera.far)
-        coc = coc_radius_px(depth[in_view], scene.camera, scene.lens) if in_view.any() else [0.0]
         return {
             "frame_ms": frame_ms,
             "splats": len(splat_set),
-            "max_coc_px": float(np.max(coc)),
+            "max_coc_px": max_coc_in_view(splat_set, frames[0], scene),
             "layers": layers,
             "views": len(frames),
             "gl_renderer": self.gl_renderer,
@@ -180,9 +185,27 @@ class Renderer:
             "height": scene.camera.height,
         }
 
+
     def release(self) -> None:
         for obj in (self._geometry, self._targets):
             if obj is not None:
                 obj.release()
         self._geometry = self._targets = None
         self._scene_key = None
+
+
+def max_coc_in_view(splat_set: SplatSet, frame: Frame, scene: Scene) -> float:
+    """The largest CoC radius (px) of the splat centres that project into the image."""
+    if len(splat_set) == 0:
+        return 0.0
+    m = frame.view_from_local
+    eye = splat_set.splats["position"].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    z = -eye[:, 2]
+    in_depth = (z >= scene.camera.near) & (z <= scene.camera.far)
+    z_safe = np.where(in_depth, z, 1.0)
+    px = eye[:, :2] / z_safe[:, None] * frame.eta
+    half = 0.5 * np.array([frame.width, frame.height])
+    in_view = in_depth & np.all(np.abs(px) <= half, axis=1)
+    if not in_view.any():
+        return 0.0
+    return float(coc_radius_px(z[in_view], scene.camera, scene.lens).max())

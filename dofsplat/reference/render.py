@@ -13,6 +13,7 @@ from dofsplat.reference.passes import (
     resolve_pass,
     visibility_pass,
 )
+from dofsplat.reference.postfilter import postfilter_pass
 from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
 from dofsplat.scene import Scene
 from dofsplat.splats import SplatSet, scene_splats
@@ -73,5 +74,12 @@ def render_reference(scene: Scene, method: str | None = None, samples: int | Non
     samples = samples or scene.render.samples
     splat_set = scene_splats(scene)
     frames = method_frames(scene, splat_set.anchor, method, samples)
+    if method == "postfilter":
+        view = render_view(scene, splat_set, frames[0])
+        image = view.image
+        if view.color_weights:  # an empty view is the background, which a blur leaves as it is
+            image = postfilter_pass(image, view.color_weights[0], view.depth_opacity_ranges[0],
+                                    frames[0], scene.lens)
+        return np.flipud(image).astype(np.float32)
     image = np.mean([render_view(scene, splat_set, f).image for f in frames], axis=0)
     return np.flipud(image).astype(np.float32)

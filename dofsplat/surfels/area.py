@@ -13,7 +13,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from dofsplat.constants import KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS, SIGMA_PER_RADIUS
-from dofsplat.surfels.estimate import knn
 
 #: Neighbours j count towards S_k only when n_j . n_k exceeds this: the other side of a thin
 #: sheet, or a fold, must not dilute the weights of this side.
@@ -26,58 +25,105 @@ DAMPING = 0.7
 #: radius = spacing. Radii much larger than the spacing need more (at 1.25 spacing, 16 left
 #: the mean coverage at 1.03 on a jittered plane, 24 at 0.998).
 AREA_NEIGHBOURS = 16
+#: Rows whose k nearest neighbours include surfels that cannot contribute look this many
+#: times further.
+WIDE_FACTOR = 3
 #: Pairs per batch when evaluating kernels: bounds the temporaries whatever N is.
 _BATCH = 1 << 21
 
 
-def _pair_kernel(d: np.ndarray, normal_j: np.ndarray, radius_j: np.ndarray) -> np.ndarray:
-    """Ĝ_j(p_j + d) for pairs: d (M, 3) offsets from surfel j's centre, its normal and radius.
+def _kernel(d: np.ndarray, normal_j: np.ndarray, radius_j: np.ndarray):
+    """Ĝ_j(p_j + d) for offsets d (..., 3) from surfel j's centre, with j's normal and radius
+    (broadcast). Returns (value, in_slab), in_slab = |d . n_j| <= radius_j.
 
     The offset is projected onto j's tangent plane; points further than radius_j off that plane
-    get 0 so that two sheets close in space do not add up. A zero radius is a zero-width kernel
-    and contributes nothing (rather than a division by zero).
+    get 0, so two sheets close in space do not add up. A zero radius is a zero-width kernel and
+    contributes nothing (rather than a division by zero). Offsets are small, so float32 keeps
+    full relative precision and halves the memory traffic.
     """
-    normal_j = np.asarray(normal_j, np.float64)
-    along = np.einsum("ij,ij->i", d, normal_j)
-    tangent_sq = np.maximum(np.einsum("ij,ij->i", d, d) - along**2, 0.0)
-    sigma = SIGMA_PER_RADIUS * np.asarray(radius_j, np.float64)
-    var = sigma**2
-    ok = (var > 0) & (np.abs(along) <= radius_j) & (tangent_sq <= (KERNEL_CUTOFF_SIGMA**2) * var)
-    safe_var = np.where(ok, var, 1.0)
-    norm = 2.0 * np.pi * safe_var * KERNEL_TRUNCATED_MASS
-    value = np.exp(-tangent_sq / (2.0 * safe_var)) / norm
-    return np.where(ok, value, 0.0)
+    d = np.asarray(d, np.float32)
+    normal_j = np.asarray(normal_j, np.float32)
+    radius_j = np.asarray(radius_j, np.float32)
+    along = np.einsum("...c,...c->...", d, normal_j)
+    tangent_sq = np.maximum(np.einsum("...c,...c->...", d, d) - along * along, 0.0)
+    var = np.float32(SIGMA_PER_RADIUS**2) * radius_j * radius_j
+    in_slab = np.abs(along) <= radius_j
+    ok = in_slab & (var > 0) & (tangent_sq <= np.float32(KERNEL_CUTOFF_SIGMA**2) * var)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        value = np.exp(-0.5 * tangent_sq / var) / (
+            np.float32(2.0 * np.pi * KERNEL_TRUNCATED_MASS) * var
+        )
+    return np.where(ok, value, np.float32(0.0)), in_slab
 
 
-def _neighbour_lists(position: np.ndarray, k: int, neighbours: np.ndarray | None) -> np.ndarray:
-    """(N, k) nearest neighbours, itself included: the first k columns of ``neighbours`` when
-    the caller already has them (one k-NN query shared with the estimators), else a query."""
+def _centre_kernels(
+    position: np.ndarray, normal: np.ndarray, radius: np.ndarray, rows: np.ndarray, idx: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For i = rows[m], j = idx[m, c]: W = Ĝ_j(p_i) if j is on i's side (n_j . n_i >
+    SAME_SIDE_COS) else 0, and whether j can contribute at all (on i's side and i in j's slab).
+    Both (M, k) float32 / bool, computed in row batches."""
+    w = np.empty(idx.shape, np.float32)
+    useful = np.empty(idx.shape, bool)
+    per_batch = max(1, _BATCH // max(1, idx.shape[1]))
+    for start in range(0, len(idx), per_batch):
+        i = rows[start : start + per_batch]
+        nb = idx[start : start + per_batch]
+        n_j = np.take(normal, nb, axis=0)
+        d = position[i, None, :] - np.take(position, nb, axis=0)  # (B, k, 3), float64 first
+        g, in_slab = _kernel(d, n_j, np.take(radius, nb))
+        same = np.einsum("bkc,bc->bk", n_j, normal[i]) > SAME_SIDE_COS
+        w[start : start + per_batch] = np.where(same, g, np.float32(0.0))
+        useful[start : start + per_batch] = same & in_slab
+    return w, useful
+
+
+def _neighbour_kernels(
+    position: np.ndarray,
+    normal: np.ndarray,
+    radius: np.ndarray,
+    k: int,
+    neighbours: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Neighbour lists idx (N, k), itself included, and W (N, k) = the kernels at the centres.
+
+    Starts from the first k columns of ``neighbours`` when the caller has them (one k-NN query
+    shared with the estimators), else from a query. Rows where some of those k cannot contribute
+    (the other face of a thin plate, a crease, a parallel sheet nearby) would sum over too few
+    kernels: on a plate 0.3 spacing thick the weights came out up to 27 % too large. Those rows
+    alone are re-queried with WIDE_FACTOR * k neighbours, of which the k nearest contributing
+    ones are kept.
+    """
     n = len(position)
     k = max(1, min(k, n))
+    tree = None
     if neighbours is not None and neighbours.shape[1] >= k:
-        idx = neighbours[:, :k]
+        idx = np.array(neighbours[:, :k])
     else:
-        _, idx = knn(position, k)
-    return idx.astype(np.int64 if n > np.iinfo(np.int32).max else np.int32)
+        tree = cKDTree(position)
+        idx = tree.query(position, k=k, workers=-1)[1].reshape(n, k)
+    idx = idx.astype(np.int64 if n > np.iinfo(np.int32).max else np.int32)
+    w, useful = _centre_kernels(position, normal, radius, np.arange(n), idx)
+    short = np.flatnonzero(~useful.all(axis=1))
+    k_wide = min(n, WIDE_FACTOR * k)
+    if len(short) == 0 or k_wide <= k:
+        return idx, w
+    tree = cKDTree(position) if tree is None else tree
+    per_batch = max(1, _BATCH // k_wide)
+    for start in range(0, len(short), per_batch):
+        rows = short[start : start + per_batch]
+        wide = tree.query(position[rows], k=k_wide, workers=-1)[1].reshape(len(rows), k_wide)
+        w_wide, useful_wide = _centre_kernels(position, normal, radius, rows, wide)
+        keep = np.argsort(~useful_wide, axis=1, kind="stable")[:, :k]  # nearest useful first
+        idx[rows] = np.take_along_axis(wide, keep, axis=1)
+        w[rows] = np.take_along_axis(w_wide, keep, axis=1)
+    return idx, w
 
 
-def _centre_kernel_matrix(
-    position: np.ndarray, normal: np.ndarray, radius: np.ndarray, idx: np.ndarray
-) -> np.ndarray:
-    """W (N, k) with W[i, m] = Ĝ_j(p_i) for j = idx[i, m] when j is on i's side
-    (n_j . n_i > SAME_SIDE_COS), else 0. Then S = (W * A[idx]).sum(1)."""
-    n, k = idx.shape
-    w = np.empty((n, k), np.float32)
-    rows_per_batch = max(1, _BATCH // k)
-    for start in range(0, n, rows_per_batch):
-        stop = min(n, start + rows_per_batch)
-        j = idx[start:stop].ravel()
-        i = np.repeat(np.arange(start, stop), k)
-        d = position[i] - position[j]
-        g = _pair_kernel(d, normal[j], radius[j])
-        same_side = np.einsum("ij,ij->i", normal[i], normal[j]) > SAME_SIDE_COS
-        w[start:stop] = np.where(same_side, g, 0.0).reshape(stop - start, k)
-    return w
+def _row_sums(w: np.ndarray, idx: np.ndarray, area: np.ndarray) -> np.ndarray:
+    """S_i = Σ_m W[i, m] A[idx[i, m]] (float32 products, float64 sums: ~6x faster than a
+    float64 einsum on 1M x 16, and the weights need no more than float32)."""
+    a = np.asarray(area, np.float32).reshape(-1)
+    return (w * a[idx]).sum(axis=1, dtype=np.float64)
 
 
 def _as_arrays(position, normal, radius):
@@ -94,15 +140,13 @@ def kernel_sum_at_centres(
     area: np.ndarray,
     k: int = AREA_NEIGHBOURS,
 ) -> np.ndarray:
-    """(N,) S_k = Σ_j A_j Ĝ_j(p_k) over p_k's k nearest neighbours (itself included) on the
-    same side (n_j . n_k > 0.5). The quantity the area-weight iteration drives to 1."""
+    """(N,) S_k = Σ_j A_j Ĝ_j(p_k) over p_k's k nearest neighbours on its side (n_j . n_k >
+    0.5; itself included). The quantity the area-weight iteration drives to 1."""
     position, normal, radius = _as_arrays(position, normal, radius)
     if len(position) == 0:
         return np.zeros(0)
-    idx = _neighbour_lists(position, k, None)
-    w = _centre_kernel_matrix(position, normal, radius, idx)
-    area = np.asarray(area, np.float64).reshape(-1)
-    return np.einsum("ij,ij->i", w, area[idx], dtype=np.float64)
+    idx, w = _neighbour_kernels(position, normal, radius, k, None)
+    return _row_sums(w, idx, area)
 
 
 def _isolated_area(radius: np.ndarray) -> np.ndarray:
@@ -137,11 +181,10 @@ def area_weights(
     n = len(position)
     if n == 0:
         return np.zeros(0, np.float32)
-    idx = _neighbour_lists(position, k, neighbours)
-    w = _centre_kernel_matrix(position, normal, radius, idx)
+    idx, w = _neighbour_kernels(position, normal, radius, k, neighbours)
 
     def centre_sums(a: np.ndarray) -> np.ndarray:
-        return np.einsum("ij,ij->i", w, a[idx], dtype=np.float64)
+        return _row_sums(w, idx, a)
 
     s = centre_sums(np.ones(n))
     live = s > 0
@@ -192,6 +235,6 @@ def reconstruct_kernel_sum(
     pj = pairs["j"].astype(np.int64)
     for start in range(0, len(qi), _BATCH):
         q, j = qi[start : start + _BATCH], pj[start : start + _BATCH]
-        g = _pair_kernel(query[q] - position[j], normal[j], radius[j])
+        g, _ = _kernel(query[q] - position[j], normal[j], radius[j])
         out += np.bincount(q, weights=area[j] * g, minlength=len(query))
     return out

@@ -73,8 +73,10 @@ def _load(path: Path) -> PlyData:
     if path.is_dir():
         raise input_error(path, "is a directory, not a PLY file")
     try:
-        # mmap=False: read the data now, so a truncated file fails here and not later.
-        return PlyData.read(str(path), mmap=False)
+        # Memory-mapped (copy-on-write): plyfile's non-mmap binary reader loops over rows in
+        # Python (13 s per million vertices). It still checks the file size up front, so a
+        # truncated file fails here; the columns are copied out before the map is dropped.
+        return PlyData.read(str(path), mmap="c")
     except _READ_ERRORS as err:
         cause = str(err) or type(err).__name__
         raise input_error(path, f"not a readable PLY file ({type(err).__name__}: {cause})") from err
@@ -235,7 +237,7 @@ def read_surfel_ply(path: str | os.PathLike, *, compute_area: bool = True) -> Su
     area = _read_nonnegative(bad, "area", _column(path, data, "area"))
     bad.raise_if_any()
 
-    area_needed = compute_area and area is None and n > 0
+    area_needed = compute_area and area is None
     normal, radius, neighbours = _estimate_missing(position, normal, radius, area_needed)
     if area_needed:
         area = area_weights(position, normal, radius, neighbours=neighbours)

@@ -1,0 +1,5 @@
+"""Placeholder replaced by the postfilter implementation (in progress)."""
+
+
+class PostfilterPass:
+    pass
