@@ -36,11 +36,15 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, help="lens samples of method accum")
     parser.add_argument("--layers", type=int, help="surface layers to peel (default: as needed)")
     parser.add_argument("--prefilter-variance", type=float, help="screen prefilter, px^2")
+    parser.add_argument("--lod", action=argparse.BooleanOptionalAction, default=None,
+                        help="level of detail driven by the blur (default: on)")
+    parser.add_argument("--lod-bias", type=float,
+                        help="LOD blur allowed, as a fraction of the blur variance (default 0.25)")
 
 
 def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
-            "samples", "layers", "prefilter_variance")
+            "samples", "layers", "prefilter_variance", "lod", "lod_bias")
     return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
 
 

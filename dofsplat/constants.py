@@ -54,6 +54,12 @@ OPAQUE_COVERAGE = 0.25
 #: front of a wall is not merged with it; 0.5 measured best of 0.5 / 1 / 1.5, see above).
 LAYER_MERGE_RANGES = 0.5
 
+# --- Level of detail -------------------------------------------------------------------------
+#: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the
+#: view's blur variance (sigma_dof^2 + prefilter). 0.25 (LOD sigma <= half the DOF sigma) cost
+#: at most 1.7 dB in the prototype where the whole variance (1.0) cost 4-7 dB (DESIGN §3).
+DEFAULT_LOD_BIAS = 0.25
+
 # --- Shading -------------------------------------------------------------------------------
 #: Lights a scene may have (uniform array size in splat.vert).
 MAX_LIGHTS = 8
@@ -64,6 +70,16 @@ MAX_LIGHTS = 8
 DEFAULT_KAPPA = 0.5
 #: Default number of lens samples of method "accum".
 DEFAULT_ACCUM_SAMPLES = 64
+
+# --- Postfilter (method "postfilter": the image-space baseline, DESIGN §5) -------------------
+#: Largest CoC radius (px) the postfilter gathers over. Its cost grows with the square of the
+#: gather radius, so a huge aperture is clamped here (finite time, a bounded 129 x 129 window);
+#: 64 px is beyond the blur a game engine lets a postfilter reach at these resolutions.
+POSTFILTER_MAX_RADIUS_PX = 64.0
+#: Smallest one: a CoC disc is at least the pixel itself. With the disc's soft 1-px edge (full
+#: weight inside R - 0.5, none beyond R + 0.5) a 0.5 px disc covers exactly its own pixel, so an
+#: in-focus pixel (and a pinhole lens) passes through the gather unchanged.
+POSTFILTER_MIN_RADIUS_PX = 0.5
 
 GLSL_DEFINES: dict[str, float | int] = {
     "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
@@ -79,4 +95,6 @@ GLSL_DEFINES: dict[str, float | int] = {
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "MAX_LIGHTS": MAX_LIGHTS,
+    "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
+    "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,
 }

@@ -35,6 +35,7 @@ class Frame:
     ambient: float
     light_vector: np.ndarray  # (L, 4): w = 1 point light position (local), w = 0 direction
     light_color: np.ndarray  # (L, 3) colour * intensity
+    lod_bias: float | None = None  # None: draw level 0 (no LOD selection in this view)
 
     @property
     def depth_scale(self) -> float:
@@ -86,6 +87,8 @@ def make_frame(
         ambient=scene.render.ambient,
         light_vector=vectors,
         light_color=colors,
+        # Lens-sample views (the ground truth) and the postfilter's pinhole view use level 0.
+        lod_bias=scene.render.lod_bias if scene.render.lod and with_coc else None,
     )
 
 

@@ -20,9 +20,8 @@ def check_output_path(path: str | os.PathLike) -> Path:
     """Validate an output path before any work is done: a known extension, an existing folder."""
     path = Path(path)
     if path.suffix.lower() not in IMAGE_EXTENSIONS:
-        raise DofsplatError(
-            f"{path}: unsupported image extension '{path.suffix}' (use {' or '.join(IMAGE_EXTENSIONS)})"
-        )
+        known = " or ".join(IMAGE_EXTENSIONS)
+        raise DofsplatError(f"{path}: unsupported image extension '{path.suffix}' (use {known})")
     if not path.parent.is_dir() and str(path.parent) != "":
         raise DofsplatError(f"{path}: folder {path.parent} does not exist")
     if path.is_dir():

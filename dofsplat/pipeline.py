@@ -1,11 +1,15 @@
 """Decisions shared by the GL renderer and the NumPy reference: which views a method renders and
 how many surface layers a view needs ("compute only what the scene requires")."""
 
-from dofsplat.constants import DEFAULT_LAYER_CAP
-from dofsplat.frame import Frame, lens_samples, make_frame
-from dofsplat.scene import Scene
+from dataclasses import dataclass
 
 import numpy as np
+
+from dofsplat.constants import DEFAULT_LAYER_CAP
+from dofsplat.frame import Frame, lens_samples, make_frame
+from dofsplat.lod import node_levels, select_nodes
+from dofsplat.scene import Model, Scene
+from dofsplat.splats import SplatSet
 
 
 def scene_is_opaque(scene: Scene) -> bool:
@@ -34,3 +38,45 @@ def method_frames(scene: Scene, anchor: np.ndarray, method: str, samples: int) -
         offsets = lens_samples(samples) * scene.lens.aperture_radius
         return [make_frame(scene, anchor, tuple(o), with_coc=False) for o in offsets]
     return [make_frame(scene, anchor, with_coc=method == "splat")]
+
+
+@dataclass
+class DrawRange:
+    """One model's share of a draw list: ``count`` indices from ``first``."""
+
+    first: int
+    count: int
+    model: Model
+
+
+@dataclass
+class DrawList:
+    """The splat records a view draws (indices into ``SplatSet.splats``), grouped by model."""
+
+    indices: np.ndarray  # uint32
+    ranges: list[DrawRange]
+    splats_per_level: list[int]
+
+
+def draw_list(splat_set: SplatSet, frame: Frame) -> DrawList:
+    """Level 0 of every model, or (where the view asks for LOD and the model has a hierarchy)
+    the top-down cut chosen by ``dofsplat.lod.select_nodes``."""
+    parts, ranges, first = [], [], 0
+    per_level = np.zeros(0, np.int64)
+    for r in splat_set.ranges:
+        h = r.hierarchy
+        if h is not None and frame.lod_bias is not None:
+            local = select_nodes(h, frame, splat_set.anchor, frame.lod_bias)
+            counts = np.bincount(node_levels(h, local), minlength=h.levels)
+        else:
+            level0 = h.level_offsets[1] if h is not None else r.count
+            local = np.arange(level0)
+            counts = np.array([level0])
+        parts.append((local + r.first).astype(np.uint32))
+        ranges.append(DrawRange(first, len(local), r.model))
+        first += len(local)
+        size = max(len(per_level), len(counts))
+        per_level = np.pad(per_level, (0, size - len(per_level)))
+        per_level[: len(counts)] += counts
+    indices = np.concatenate(parts) if parts else np.zeros(0, np.uint32)
+    return DrawList(indices, ranges, [int(c) for c in per_level])

@@ -1,8 +1,9 @@
 """Scene models -> the per-splat arrays the GL passes and the NumPy reference consume.
 
-One splat is 14 float32: position (local: world minus the scene anchor), the two tangent axes
+One splat is 15 float32: position (local: world minus the scene anchor), the two tangent axes
 scaled by the reconstruction sigmas (V^r = [u v][u v]^T, so elliptical LOD nodes fit the same
-layout), linear colour, opacity (surfel alpha times model opacity) and area weight.
+layout), linear colour, opacity (surfel alpha times model opacity), area weight and the
+isotropic LOD blur variance of a coarse node (0 for a surfel).
 """
 
 from dataclasses import dataclass
@@ -10,8 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dofsplat.constants import SIGMA_PER_RADIUS
+from dofsplat.lod import Hierarchy, load_or_build
 from dofsplat.scene import Model, Scene
-from dofsplat.surfels import Surfels
+from dofsplat.surfels import Surfels, tangent_frame
 
 SPLAT_FIELDS = (
     ("position", 3),
@@ -20,6 +22,7 @@ SPLAT_FIELDS = (
     ("color", 3),
     ("opacity", 1),
     ("area", 1),
+    ("lod_variance", 1),
 )
 SPLAT_FLOATS = sum(width for _, width in SPLAT_FIELDS)
 SPLAT_DTYPE = np.dtype([(name, np.float32, (width,)) for name, width in SPLAT_FIELDS])
@@ -27,11 +30,13 @@ SPLAT_DTYPE = np.dtype([(name, np.float32, (width,)) for name, width in SPLAT_FI
 
 @dataclass
 class ModelRange:
-    """The splats of one model: ``first`` and ``count`` in the splat array, and its material."""
+    """The splat records of one model: ``first`` and ``count`` in the splat array, its
+    material, and its LOD hierarchy (whose node i is record ``first + i``) when LOD is on."""
 
     first: int
     count: int
     model: Model
+    hierarchy: Hierarchy | None = None
 
 
 @dataclass
@@ -42,18 +47,6 @@ class SplatSet:
 
     def __len__(self) -> int:
         return len(self.splats)
-
-
-def tangent_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents (t1, t2) per normal with t1 x t2 = n (vectorised, no singularity:
-    the helper axis is the one least aligned with n)."""
-    n = np.asarray(normal, np.float64)
-    helper = np.zeros_like(n)
-    helper[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
-    t1 = np.cross(helper, n)
-    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
-    t2 = np.cross(n, t1)
-    return t1, t2
 
 
 def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
@@ -71,13 +64,34 @@ def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) ->
     return out
 
 
-def scene_splats(scene: Scene) -> SplatSet:
+def hierarchy_splats(h: Hierarchy, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
+    """Splat records for every node of every level of a hierarchy."""
+    out = np.zeros(len(h), SPLAT_DTYPE)
+    out["position"] = h.position - anchor
+    out["axis_u"] = h.axis_u
+    out["axis_v"] = h.axis_v
+    out["color"] = h.color
+    out["opacity"] = (h.alpha * opacity)[:, None]
+    out["area"] = h.area[:, None]
+    out["lod_variance"] = h.lod_variance[:, None]
+    return out
+
+
+def scene_splats(scene: Scene, lod: bool | None = None) -> SplatSet:
+    """The splat records of every model: its surfels, or with ``lod`` (default: the scene's
+    setting) all nodes of its hierarchy, level 0 first."""
+    lod = scene.render.lod if lod is None else lod
     lo, hi = scene.bounds()
     anchor = 0.5 * (lo + hi)
     parts, ranges, first = [], [], 0
     for model in scene.models:
-        parts.append(surfel_splats(model.surfels, anchor, model.opacity))
-        ranges.append(ModelRange(first, len(model.surfels), model))
-        first += len(model.surfels)
+        if lod:
+            h = load_or_build(model.surfels)
+            parts.append(hierarchy_splats(h, anchor, model.opacity))
+        else:
+            h = None
+            parts.append(surfel_splats(model.surfels, anchor, model.opacity))
+        ranges.append(ModelRange(first, len(parts[-1]), model, h))
+        first += len(parts[-1])
     splats = np.concatenate(parts) if parts else np.zeros(0, SPLAT_DTYPE)
     return SplatSet(anchor, splats, ranges)

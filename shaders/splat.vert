@@ -9,6 +9,7 @@ in vec3 in_axis_v;
 in vec3 in_color;     // linear RGB
 in float in_opacity;
 in float in_area;     // area weight A_k
+in float in_lod_variance;  // isotropic LOD blur of a coarse node (scene units^2; 0 at level 0)
 
 uniform vec3 eye_local;          // this view's eye position in local coordinates
 uniform float near_depth;
@@ -81,7 +82,16 @@ void main() {
     mat2 J = mat2(dot(row_x, eu), dot(row_y, eu), dot(row_x, ev), dot(row_y, ev));  // columns
     float coc_px = coc_per_inverse_depth * abs(1.0 / zc - inverse_focus);
     float sigma_dof = kappa * coc_px;
-    mat2 V = J * transpose(J) + (prefilter_variance + sigma_dof * sigma_dof) * mat2(1.0);
+    // A coarse LOD node already carries part of the blur in its own covariance: add only the
+    // rest of the DOF variance, clamped at 0 so V stays PSD (DESIGN §3 "LOD").
+    float len_u = max(length(eu), 1e-30);
+    float len_v = max(length(ev), 1e-30);
+    mat2 J_unit = mat2(J[0] / len_u, J[1] / len_v);
+    mat2 JJ_unit = J_unit * transpose(J_unit);
+    float half_trace = 0.5 * (JJ_unit[0][0] + JJ_unit[1][1]);
+    float lambda_max = half_trace + sqrt(max(half_trace * half_trace - determinant(JJ_unit), 0.0));
+    float residual_dof = max(sigma_dof * sigma_dof - in_lod_variance * lambda_max, 0.0);
+    mat2 V = J * transpose(J) + (prefilter_variance + residual_dof) * mat2(1.0);
     float det_v = V[0][0] * V[1][1] - V[0][1] * V[1][0];
     // |det J| per unit tangent area: the axes carry the sigmas, so divide them out.
     float sigma_area = length(in_axis_u) * length(in_axis_v);

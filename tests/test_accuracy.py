@@ -9,8 +9,8 @@ measured PSNRs are printed (pytest -s) and the thresholds sit a couple of dB bel
 import dataclasses
 
 import pytest
-
 from conftest import psnr
+
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
 
 CASES = {

@@ -40,7 +40,7 @@ def test_render_exr_is_linear_rgba(tmp_path, capsys):
     assert code == 0, err
     image = read_image(out)
     assert image.shape == (48, 64, 4) and image.dtype == np.float32
-    assert 0.0 <= image[..., 3].min() and image[..., 3].max() <= 1.0 + 1e-6
+    assert image[..., 3].min() >= 0.0 and image[..., 3].max() <= 1.0 + 1e-6
 
 
 def _scene_file(tmp_path, text):

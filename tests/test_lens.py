@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import make_scene
+
 from dofsplat.frame import lens_samples
 from dofsplat.scene.camera import Camera, Lens, coc_radius_px
 

@@ -11,8 +11,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from conftest import CARD_OVER_WALL, make_scene
+
 from dofsplat.reference import render_view, splat_setup
 from dofsplat.reference.setup import Material
 from dofsplat.scene.camera import Lens

@@ -64,7 +64,8 @@ def material_uniforms(model: Model) -> dict[str, object]:
 
 
 class SplatGeometry:
-    """The uploaded splats of a scene and one vertex array per program that draws them."""
+    """The scene's splat records (every LOD level), resident on the GPU, and the per-frame index
+    buffer of the records a view draws: a frame uploads only the indices."""
 
     def __init__(self, ctx: moderngl.Context, records: np.ndarray) -> None:
         self.ctx = ctx
@@ -72,13 +73,19 @@ class SplatGeometry:
         # A zero-size buffer is invalid in GL: keep one dummy record for empty scenes.
         data = records.tobytes() if self.count else bytes(records.dtype.itemsize)
         self.buffer = ctx.buffer(data)
-        self._arrays: dict[int, moderngl.VertexArray] = {}
+        self.index_buffer = ctx.buffer(reserve=4 * max(self.count, 1))
+        self._arrays: dict[tuple[int, bool], moderngl.VertexArray] = {}
 
-    def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
-        key = id(program)
+    def set_indices(self, indices: np.ndarray) -> None:
+        self.index_buffer.write(np.ascontiguousarray(indices, np.uint32).tobytes())
+
+    def vertex_array(self, program: moderngl.Program, indexed: bool = True):
+        key = (id(program), indexed)
         if key not in self._arrays:
             self._arrays[key] = self.ctx.vertex_array(
-                program, [(self.buffer, SPLAT_FORMAT, *SPLAT_ATTRIBUTES)], skip_errors=True
+                program, [(self.buffer, SPLAT_FORMAT, *SPLAT_ATTRIBUTES)],
+                index_buffer=self.index_buffer if indexed else None, index_element_size=4,
+                skip_errors=True,
             )
         return self._arrays[key]
 
@@ -86,10 +93,11 @@ class SplatGeometry:
         for vao in self._arrays.values():
             vao.release()
         self.buffer.release()
+        self.index_buffer.release()
 
 
 def draw_splats(program, geometry: SplatGeometry, frame_values: dict, ranges) -> None:
-    """Draw every model's splats with its material uniforms."""
+    """Draw every model's share of the index buffer with its material uniforms."""
     set_uniforms(program, frame_values)
     vao = geometry.vertex_array(program)
     for r in ranges:
@@ -113,7 +121,7 @@ class SetupPass:
         out = self.ctx.buffer(reserve=max(geometry.count, 1) * floats * 4)
         set_uniforms(self.program, frame_uniforms(frame))
         self.framebuffer.use()
-        vao = geometry.vertex_array(self.program)
+        vao = geometry.vertex_array(self.program, indexed=False)
         for r in ranges:
             set_uniforms(self.program, material_uniforms(r.model))
             vao.transform(out, moderngl.POINTS, vertices=r.count, first=r.first,

@@ -25,7 +25,7 @@ from dofsplat.gl.passes import (
     read_texture,
 )
 from dofsplat.gl.postfilter import PostfilterPass
-from dofsplat.pipeline import layer_budget, method_frames
+from dofsplat.pipeline import DrawList, draw_list, layer_budget, method_frames
 from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import coc_radius_px
@@ -61,11 +61,13 @@ class Renderer:
         self._scene_key: tuple | None = None
         self._splat_set: SplatSet | None = None
         self._geometry: SplatGeometry | None = None
+        self._last_draw: DrawList | None = None
         self.stats: dict[str, object] = {}
 
     # --- resources ---------------------------------------------------------------------------
     def _upload(self, scene: Scene) -> SplatSet:
-        key = tuple(id(m) for m in scene.models) + tuple(id(m.surfels) for m in scene.models)
+        key = (scene.render.lod, *(id(m) for m in scene.models),
+               *(id(m.surfels) for m in scene.models))
         if key != self._scene_key:
             if self._geometry is not None:
                 self._geometry.release()
@@ -86,6 +88,10 @@ class Renderer:
         """Peel layers until the budget is spent or one is empty; resolve. Returns the resolved
         texture and the number of layers used."""
         splat_set = self._upload(scene)
+        draw = draw_list(splat_set, frame)
+        self._geometry.set_indices(draw.indices)
+        self._last_draw = draw
+        ranges = draw.ranges
         size = (frame.width, frame.height)
         targets = self._layer_targets(size)
         values = frame_uniforms(frame)
@@ -95,13 +101,11 @@ class Renderer:
         for i in range(budget):
             target = targets[i]
             passed = self.layer_passes.visibility(
-                target, previous, self._geometry, values, splat_set.ranges, budget == 1
+                target, previous, self._geometry, values, ranges, budget == 1
             )
             if passed == 0:
                 break
-            self.layer_passes.accumulation(
-                target, previous, self._geometry, values, splat_set.ranges
-            )
+            self.layer_passes.accumulation(target, previous, self._geometry, values, ranges)
             used.append(target)
             previous = target
         image = self.resolve_pass.run(used, size, scene.render.background, budget == 1)
@@ -175,7 +179,9 @@ class Renderer:
         splat_set = self._splat_set
         return {
             "frame_ms": frame_ms,
-            "splats": len(splat_set),
+            "splats": len(self._last_draw.indices),
+            "splats_per_level": self._last_draw.splats_per_level,
+            "surfels": scene.surfel_count,
             "max_coc_px": max_coc_in_view(splat_set, frames[0], scene),
             "layers": layers,
             "views": len(frames),

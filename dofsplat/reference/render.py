@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dofsplat.frame import Frame
-from dofsplat.pipeline import layer_budget, method_frames
+from dofsplat.pipeline import draw_list, layer_budget, method_frames
 from dofsplat.reference.passes import (
     EMPTY_DEPTH,
     accumulation_pass,
@@ -31,15 +31,17 @@ class ReferenceView:
 
 
 def screen_splats(splat_set: SplatSet, frame: Frame) -> ScreenSplats:
+    """The setup stage for the records the view draws (its draw list), model by model."""
+    draw = draw_list(splat_set, frame)
     parts = [
         splat_setup(
-            splat_set.splats[r.first : r.first + r.count],
+            splat_set.splats[draw.indices[r.first : r.first + r.count]],
             frame,
             Material(r.model.two_sided, r.model.specular, r.model.shininess),
         )
-        for r in splat_set.ranges
+        for r in draw.ranges
     ]
-    return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats, frame)
+    return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], frame)
 
 
 def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceView:

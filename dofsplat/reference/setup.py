@@ -119,7 +119,17 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     jxv = scale * (ev[:, 0] + eye[:, 0] / zc * ev[:, 2])
     jyv = scale * (ev[:, 1] + eye[:, 1] / zc * ev[:, 2])
     coc_px = frame.coc_per_inverse_depth * np.abs(1.0 / zc - frame.inverse_focus)
-    isotropic = frame.prefilter_variance + (frame.kappa * coc_px) ** 2
+    # LOD residual: lambda_max of J J^T for unit tangents times the node's LOD variance.
+    len_u = np.maximum(np.linalg.norm(eu, axis=1), 1e-30)
+    len_v = np.maximum(np.linalg.norm(ev, axis=1), 1e-30)
+    a = (jxu / len_u) ** 2 + (jxv / len_v) ** 2
+    b = (jxu * jyu) / len_u**2 + (jxv * jyv) / len_v**2
+    d = (jyu / len_u) ** 2 + (jyv / len_v) ** 2
+    half_trace = 0.5 * (a + d)
+    lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
+    lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
+    residual = np.maximum((frame.kappa * coc_px) ** 2 - lod_variance * lambda_max, 0.0)
+    isotropic = frame.prefilter_variance + residual
     vxx = jxu**2 + jxv**2 + isotropic
     vxy = jxu * jyu + jxv * jyv
     vyy = jyu**2 + jyv**2 + isotropic

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dofsplat.constants import DEFAULT_ACCUM_SAMPLES, DEFAULT_PREFILTER_VARIANCE
+from dofsplat.constants import DEFAULT_ACCUM_SAMPLES, DEFAULT_LOD_BIAS, DEFAULT_PREFILTER_VARIANCE
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
 
@@ -33,6 +33,8 @@ class RenderSettings:
     layers: int | None = None  # None: as many as the scene requires (see gl.renderer)
     prefilter_variance: float = DEFAULT_PREFILTER_VARIANCE  # px^2
     ambient: float = 0.1  # Phong ambient term, times the surfel colour
+    lod: bool = True  # level of detail driven by the blur (dofsplat.lod)
+    lod_bias: float = DEFAULT_LOD_BIAS  # LOD blur allowed, as a fraction of the view's variance
 
 
 @dataclass

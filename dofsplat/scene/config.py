@@ -258,6 +258,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "prefilter_variance": Key(_RENDER.prefilter_variance, _NONNEG,
                                   "screen-space anti-aliasing filter variance, px^2"),
         "ambient": Key(_RENDER.ambient, _NONNEG, "phong ambient term, times the surfel colour"),
+        "lod": Key(_RENDER.lod, Boolean(), "level of detail driven by the blur"),
+        "lod_bias": Key(_RENDER.lod_bias, _NONNEG,
+                        "LOD blur allowed, as a fraction of the blur variance (0: level 0 only)"),
     },
     "light": {
         "position": Key(_default(Light, "position"), Vector(),
@@ -555,6 +558,8 @@ OVERRIDES: dict[str, tuple[str, str, str]] = {
     "layers": ("render", "render", "layers"),
     "prefilter_variance": ("render", "render", "prefilter_variance"),
     "shading": ("render", "render", "shading"),
+    "lod": ("render", "render", "lod"),
+    "lod_bias": ("render", "render", "lod_bias"),
 }
 
 

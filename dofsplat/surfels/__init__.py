@@ -60,3 +60,15 @@ class Surfels:
             np.concatenate([p.alpha for p in parts]),
             None if any(a is None for a in areas) else np.concatenate(areas),
         )
+
+
+def tangent_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents (t1, t2) per normal with t1 x t2 = n (vectorised, no singularity:
+    the helper axis is the one least aligned with n)."""
+    n = np.asarray(normal, np.float64)
+    helper = np.zeros_like(n)
+    helper[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
+    t1 = np.cross(helper, n)
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
+    t2 = np.cross(n, t1)
+    return t1, t2

@@ -17,8 +17,10 @@ from dofsplat.constants import KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS, SIGMA
 #: Neighbours j count towards S_k only when n_j . n_k exceeds this: the other side of a thin
 #: sheet, or a fold, must not dilute the weights of this side.
 SAME_SIDE_COS = 0.5
-#: Damping exponent of the iteration A <- A * S^-DAMPING: 1 overshoots and oscillates on
-#: jittered samples, 0.7 converges in a few steps (DESIGN §3).
+#: Damping exponent of the iteration A <- A * S^-DAMPING (the prototype's value, DESIGN §3).
+#: On a plane jittered by ±0.15 spacing the largest interior |S - 1| after 0 / 4 / 12 steps
+#: was 0.086 / 0.039 / 0.023 (undamped, 1.0: 0.086 / 0.034 / 0.018; it did not oscillate there,
+#: the damping is a safety margin for rougher samplings).
 DAMPING = 0.7
 #: Neighbours (itself included) over which the centre sums run. They must cover the kernel's
 #: support, pi (KERNEL_CUTOFF_SIGMA * SIGMA_PER_RADIUS * radius)^2 / spacing^2 ~ 14 samples at

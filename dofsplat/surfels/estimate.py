@@ -154,12 +154,15 @@ def estimate_normals(
     consistent over each connected part of the k-NN graph by minimum-spanning-tree propagation,
     seeded at the part's extreme point whose normal points away from the part's centroid (so a
     closed surface gets outward normals). With fewer than k+1 points, k = N-1 is used; with
-    N <= 2 no plane is defined and every normal is (0, 0, 1).
+    N <= 2 no plane is defined and every normal is (0, 0, 1) (flipped towards ``viewpoint``).
     """
     points = np.asarray(points, np.float64).reshape(-1, 3)
     n = len(points)
     if n <= 2:
-        return np.tile(np.array([0.0, 0.0, 1.0], np.float32), (n, 1))
+        normals = np.tile([0.0, 0.0, 1.0], (n, 1))
+        if viewpoint is not None:
+            normals = orient_towards(points, normals, viewpoint)
+        return normals.astype(np.float32)
     k = min(k, n - 1)
     _, idx = knn(points, k + 1)
     return normals_from_neighbours(points, idx, viewpoint)

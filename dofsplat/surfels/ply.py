@@ -119,22 +119,20 @@ def _group(path: Path, data: np.ndarray, names: tuple[str, ...]) -> list[np.ndar
 
 
 class _FirstBadRow:
-    """Collects per-field checks and raises for the smallest bad row (ties: first check)."""
+    """Collects per-field checks and raises for the smallest bad row (ties: the first check)."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.worst: tuple[int, int, str, str] | None = None
-        self.count = 0
+        self.first: tuple[int, str, str] | None = None  # row, field, message
 
     def check(self, bad: np.ndarray, field: str, message: str) -> None:
         rows = np.flatnonzero(bad)
-        self.count += 1
-        if len(rows) and (self.worst is None or rows[0] < self.worst[0]):
-            self.worst = (int(rows[0]), self.count, field, message)
+        if len(rows) and (self.first is None or rows[0] < self.first[0]):
+            self.first = (int(rows[0]), field, message)
 
     def raise_if_any(self) -> None:
-        if self.worst is not None:
-            row, _, field, message = self.worst
+        if self.first is not None:
+            row, field, message = self.first
             raise input_error(self.path, message, row=row, field=field)
 
 

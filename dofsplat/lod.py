@@ -1,0 +1,236 @@
+"""Level of detail driven by the blur (DESIGN §3 "LOD").
+
+``build_hierarchy`` merges a model's surfels into coarser levels offline: level l groups the
+surfels by a grid cell of 2^l times the median surfel radius and by their dominant normal
+direction (one of six, so opposite sides of a thin object never merge). Each node is moment
+matched to its children: area-weighted mean position, normal, colour and opacity; area = sum of
+the children's; covariance = that of the children's Gaussians, projected into the node's tangent
+plane (elliptical axes). Relative to level 0 a node carries an isotropic "LOD blur" variance
+(its largest tangent variance minus its children's level-0 variance).
+
+``select_nodes`` picks per frame, top down, the coarsest node whose projected LOD blur fits in
+``lod_bias`` times the view's blur (the DOF variance plus the prefilter), so that every level-0
+surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
+(``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels.
+"""
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dofsplat.constants import SIGMA_PER_RADIUS
+from dofsplat.frame import Frame
+from dofsplat.surfels import Surfels, tangent_frame
+
+#: Coarsening stops when a level has at most this many nodes ...
+ROOT_NODES = 64
+#: ... or when a level keeps more than this fraction of the previous one (nothing left to merge).
+MIN_REDUCTION = 0.9
+MAX_LEVELS = 16
+CACHE_VERSION = 1
+
+
+@dataclass
+class Hierarchy:
+    """All levels of one model, level 0 (the surfels themselves) first, as flat node arrays."""
+
+    position: np.ndarray  # (M, 3) float64, world
+    axis_u: np.ndarray  # (M, 3) tangent axes scaled by the sigmas
+    axis_v: np.ndarray  # (M, 3)
+    color: np.ndarray  # (M, 3)
+    alpha: np.ndarray  # (M,)
+    area: np.ndarray  # (M,)
+    lod_variance: np.ndarray  # (M,) isotropic LOD blur, scene units^2 (0 at level 0)
+    parent: np.ndarray  # (M,) index of the parent node, -1 at the top level
+    level_offsets: np.ndarray  # (L + 1,) nodes of level l are [offsets[l], offsets[l + 1])
+
+    @property
+    def levels(self) -> int:
+        return len(self.level_offsets) - 1
+
+    def __len__(self) -> int:
+        return len(self.area)
+
+
+def _direction_class(normal: np.ndarray) -> np.ndarray:
+    """0..5: the dominant axis of the normal and its sign."""
+    axis = np.argmax(np.abs(normal), axis=1)
+    sign = normal[np.arange(len(normal)), axis] > 0
+    return (2 * axis + sign).astype(np.int64)
+
+
+def _cell_keys(cell: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """One int64 per (cell, direction): 20 bits per cell coordinate and 3 for the direction
+    where the grid is small enough (fast 1-D unique), else the rank of the row."""
+    if len(cell) and cell.max() < (1 << 20):
+        return (cell[:, 0] << 43) | (cell[:, 1] << 23) | (cell[:, 2] << 3) | direction
+    rows = np.column_stack([cell, direction])
+    return np.unique(rows, axis=0, return_inverse=True)[1].ravel().astype(np.int64)
+
+
+def _tangent_ellipse(normal: np.ndarray, cov: np.ndarray, floor: np.ndarray):
+    """The tangent-plane axes (scaled by the standard deviations) of 3x3 covariances projected
+    into the planes of the given normals, with both variances at least ``floor``."""
+    t1, t2 = tangent_frame(normal)
+    frame = np.stack([t1, t2], axis=2)  # (M, 3, 2)
+    c2 = np.einsum("mia,mij,mjb->mab", frame, cov, frame)
+    a, b, d = c2[:, 0, 0], c2[:, 0, 1], c2[:, 1, 1]
+    half_trace, root = 0.5 * (a + d), np.sqrt(0.25 * (a - d) ** 2 + b**2)
+    lam1, lam2 = half_trace + root, half_trace - root
+    theta = 0.5 * np.arctan2(2 * b, a - d)
+    e1 = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    e2 = np.stack([-np.sin(theta), np.cos(theta)], axis=1)  # det [e1 e2] = +1: keeps u x v ~ n
+    lam1 = np.maximum(lam1, floor)
+    lam2 = np.maximum(lam2, floor)
+    axis_u = np.einsum("mia,ma->mi", frame, e1) * np.sqrt(lam1)[:, None]
+    axis_v = np.einsum("mia,ma->mi", frame, e2) * np.sqrt(lam2)[:, None]
+    return axis_u, axis_v, lam1
+
+
+def build_hierarchy(surfels: Surfels) -> Hierarchy:
+    """Coarser levels by spatial merging until a small root set (vectorised per level)."""
+    n = len(surfels)
+    position = surfels.position.astype(np.float64)
+    normal = surfels.normal.astype(np.float64)
+    area = (surfels.area if surfels.area is not None else np.ones(n)).astype(np.float64)
+    sigma2 = (SIGMA_PER_RADIUS * surfels.radius.astype(np.float64)) ** 2
+    t1, t2 = tangent_frame(normal) if n else (np.zeros((0, 3)), np.zeros((0, 3)))
+    sigma = np.sqrt(sigma2)[:, None]
+
+    levels = [dict(position=position, axis_u=t1 * sigma, axis_v=t2 * sigma,
+                   color=surfels.color.astype(np.float64), alpha=surfels.alpha.astype(np.float64),
+                   area=area, lod_variance=np.zeros(n))]
+    parents: list[np.ndarray] = []
+    if n > ROOT_NODES:
+        centre = 0.5 * (position.min(axis=0) + position.max(axis=0))
+        rel = position - centre
+        h0 = float(np.median(surfels.radius[surfels.radius > 0])) if np.any(surfels.radius > 0) \
+            else 1.0
+        cell = np.floor((rel - rel.min(axis=0)) / h0).astype(np.int64)
+        direction = _direction_class(normal)
+        # Moments of the current level's nodes (they add exactly when nodes merge).
+        cov0 = sigma2[:, None, None] * (np.eye(3) - normal[:, :, None] * normal[:, None, :])
+        m = dict(a=area, ap=area[:, None] * rel,
+                 app=area[:, None, None] * (cov0 + rel[:, :, None] * rel[:, None, :]),
+                 an=area[:, None] * normal, ac=area[:, None] * levels[0]["color"],
+                 aalpha=area * levels[0]["alpha"], asigma2=area * sigma2)
+        count = n
+        for _ in range(MAX_LEVELS):
+            cell = cell >> 1
+            keys, parent, _ = np.unique(_cell_keys(cell, direction), return_inverse=True,
+                                        return_counts=True)
+            groups = len(keys)
+            if groups > MIN_REDUCTION * count:
+                break
+            parents.append(parent)
+            m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
+            first = np.zeros(groups, np.int64)
+            first[parent[::-1]] = np.arange(len(parent))[::-1]
+            cell, direction = cell[first], direction[first]
+            levels.append(_node_level(m, centre))
+            count = groups
+            if groups <= ROOT_NODES:
+                break
+
+    offsets = np.cumsum([0] + [len(lv["area"]) for lv in levels])
+    parent_all = np.full(offsets[-1], -1, np.int64)
+    for lv, p in enumerate(parents):
+        parent_all[offsets[lv]:offsets[lv + 1]] = p + offsets[lv + 1]
+    cat = {k: np.concatenate([lv[k] for lv in levels]) for k in levels[0]}
+    return Hierarchy(**cat, parent=parent_all, level_offsets=offsets)
+
+
+def _group_sum(values: np.ndarray, group: np.ndarray, groups: int) -> np.ndarray:
+    flat = values.reshape(len(values), -1)
+    out = np.stack([np.bincount(group, flat[:, j], groups) for j in range(flat.shape[1])], 1)
+    return out.reshape((groups, *values.shape[1:]))
+
+
+def _node_level(m: dict, centre: np.ndarray) -> dict:
+    a = m["a"]
+    safe = np.where(a > 0, a, 1.0)
+    mean = m["ap"] / safe[:, None]
+    cov = m["app"] / safe[:, None, None] - mean[:, :, None] * mean[:, None, :]
+    normal = m["an"] / np.maximum(np.linalg.norm(m["an"], axis=1, keepdims=True), 1e-300)
+    child_sigma2 = m["asigma2"] / safe
+    axis_u, axis_v, lam1 = _tangent_ellipse(normal, cov, child_sigma2)
+    return dict(position=mean + centre, axis_u=axis_u, axis_v=axis_v,
+                color=m["ac"] / safe[:, None], alpha=m["aalpha"] / safe, area=a,
+                lod_variance=np.maximum(lam1 - child_sigma2, 0.0))
+
+
+# --- per-frame selection ---------------------------------------------------------------------
+def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float) -> np.ndarray:
+    """Indices (into the hierarchy) of the top-down cut: per node, it is acceptable when its
+    projected LOD blur (eta/z)^2 * lod_variance is at most lod_bias * (sigma_dof^2 +
+    prefilter); a node is selected when acceptable and no ancestor is. Level 0 is always
+    acceptable, so every surfel is covered by exactly one selected node."""
+    m = frame.view_from_local
+    z = -((h.position - anchor) @ m[2, :3] + m[2, 3])
+    z_safe = np.maximum(z, frame.near)
+    coc = frame.coc_per_inverse_depth * np.abs(1.0 / z_safe - frame.inverse_focus)
+    allowed = lod_bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
+    acceptable = ((frame.eta / z_safe) ** 2 * h.lod_variance <= allowed) & (z > frame.near)
+    acceptable[: h.level_offsets[1]] = True
+    covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable
+    selected = np.zeros(len(h), bool)
+    for level in range(h.levels - 1, -1, -1):
+        lo, hi = h.level_offsets[level], h.level_offsets[level + 1]
+        parent = h.parent[lo:hi]
+        above = covered[parent] if level < h.levels - 1 else np.zeros(hi - lo, bool)
+        selected[lo:hi] = acceptable[lo:hi] & ~above
+        covered[lo:hi] = above | acceptable[lo:hi]
+    return np.flatnonzero(selected)
+
+
+def node_levels(h: Hierarchy, index: np.ndarray) -> np.ndarray:
+    """The level of each node index."""
+    return np.searchsorted(h.level_offsets, index, side="right") - 1
+
+
+# --- cache -----------------------------------------------------------------------------------
+def cache_dir() -> Path:
+    """$DOFSPLAT_CACHE_DIR, else $XDG_CACHE_HOME/dofsplat, else ~/.cache/dofsplat."""
+    if os.environ.get("DOFSPLAT_CACHE_DIR"):
+        return Path(os.environ["DOFSPLAT_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "dofsplat"
+
+
+def content_key(surfels: Surfels) -> str:
+    digest = hashlib.blake2b(digest_size=16)
+    digest.update(f"lod-v{CACHE_VERSION}-{ROOT_NODES}-{MIN_REDUCTION}".encode())
+    for array in (surfels.position, surfels.normal, surfels.radius, surfels.color, surfels.alpha,
+                  surfels.area if surfels.area is not None else np.zeros(0)):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+def load_or_build(surfels: Surfels, use_cache: bool = True) -> Hierarchy:
+    """The hierarchy of ``surfels`` from the cache, or built (and cached when that is possible:
+    a read-only or missing cache folder only costs the rebuild)."""
+    path = cache_dir() / "lod" / f"{content_key(surfels)}.npz"
+    if use_cache and path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return Hierarchy(**{k: data[k] for k in Hierarchy.__dataclass_fields__})
+        except (OSError, ValueError, KeyError):
+            pass  # a damaged cache entry is rebuilt below
+    h = build_hierarchy(surfels)
+    if use_cache:
+        _save_atomic(path, h)
+    return h
+
+
+def _save_atomic(path: Path, h: Hierarchy) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as f:
+            np.savez(f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__})
+        os.replace(tmp, path)
+    except OSError:
+        pass

@@ -1,0 +1,234 @@
+"""Method "postfilter" (the image-space DOF baseline): GPU vs its NumPy twin, and its properties.
+
+Tolerances. On identical inputs the GPU pass (float32) and the twin (float64) differ only by
+rounding: each output is a weighted mean of at most ~13k float32 terms (the 64 px cap), so
+agreement to 2e-5 of full scale is expected (measured: ~1e-6 typical, 8e-6 at the cap); the soft
+1-px disc edge makes every weight continuous in the CoC radius and the distance, so no tap flips
+between in and out. End to end the pinhole layer buffers themselves may differ at a few
+silhouette pixels (a fringe fragment on the other side of a tie, tests/test_twin.py); the blur
+spreads such a difference over a disc but divides it by the disc's area, hence the looser band.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from conftest import CARD_OVER_WALL, make_scene
+
+from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
+from dofsplat.frame import Frame, make_frame
+from dofsplat.gl.passes import LayerTargets, read_texture
+from dofsplat.gl.postfilter import PostfilterPass
+from dofsplat.reference import render_reference, render_view
+from dofsplat.reference.postfilter import postfilter_coc, postfilter_pass
+from dofsplat.scene.camera import Lens
+from dofsplat.splats import scene_splats
+
+PASS_ATOL = 2e-5
+INF = math.inf
+
+LENSES = {
+    "near_focus": Lens(aperture_radius=0.15, focus_distance=3.0),
+    "card_focus": Lens(aperture_radius=0.3, focus_distance=2.0),
+    "infinite_focus": Lens(aperture_radius=0.1, focus_distance=INF),
+    "huge_aperture": Lens(aperture_radius=1e3, focus_distance=2.0),
+}
+
+
+def _card_scene(lens: Lens, width: int = 64, height: int = 48):
+    camera = {**CARD_OVER_WALL["camera"], "width": width, "height": height}
+    return dataclasses.replace(make_scene({**CARD_OVER_WALL, "camera": camera}), lens=lens)
+
+
+def _frame(width: int, height: int) -> Frame:
+    """A pinhole frame of the given size (the postfilter only uses its size and eta)."""
+    scene = make_scene({"camera": {"width": width, "height": height}})
+    return make_frame(scene, np.zeros(3), with_coc=False)
+
+
+def _layer(depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Layer sums of an opaque surface at ``depth`` (H, W); inf = no surface."""
+    present = np.isfinite(depth)
+    cw = np.zeros((*depth.shape, 4))
+    dor = np.zeros((*depth.shape, 4))
+    cw[..., 3] = present
+    dor[..., 0] = np.where(present, depth, 0.0)
+    dor[..., 1] = present
+    return cw, dor
+
+
+@pytest.fixture(scope="module")
+def postfilter(renderer) -> PostfilterPass:
+    return PostfilterPass(renderer.ctx)
+
+
+def _gpu(renderer, postfilter, image, cw, dor, frame: Frame, lens: Lens) -> np.ndarray:
+    """The GPU pass on the given arrays (GL orientation), read back as (H, W, 4)."""
+    ctx, size = renderer.ctx, (frame.width, frame.height)
+    targets = LayerTargets(ctx, size)
+    layer = targets[0]
+    layer.color_weight.write(np.ascontiguousarray(cw, np.float32).tobytes())
+    layer.depth_opacity_range.write(np.ascontiguousarray(dor, np.float32).tobytes())
+    tex = ctx.texture(size, 4, np.ascontiguousarray(image, np.float32).tobytes(), dtype="f4")
+    try:
+        return read_texture(postfilter.run(tex, layer, frame, lens)).astype(np.float64)
+    finally:
+        tex.release()
+        targets.release()
+
+
+def _both(renderer, postfilter, image, cw, dor, frame, lens) -> tuple[np.ndarray, np.ndarray]:
+    """GPU and twin outputs on the same (float32-rounded) inputs; asserts they agree."""
+    image, cw, dor = (np.asarray(a, np.float32).astype(np.float64) for a in (image, cw, dor))
+    gpu = _gpu(renderer, postfilter, image, cw, dor, frame, lens)
+    ref = postfilter_pass(image, cw, dor, frame, lens)
+    assert np.isfinite(gpu).all()
+    np.testing.assert_allclose(gpu, ref, rtol=0, atol=PASS_ATOL)
+    return gpu, ref
+
+
+# --- GPU vs twin ----------------------------------------------------------------------------
+@pytest.mark.parametrize("lens_name", LENSES)
+def test_pass_matches_twin_on_same_inputs(renderer, postfilter, lens_name):
+    """The pass alone, fed the reference's own pinhole buffers: only rounding may differ."""
+    lens = LENSES[lens_name]
+    scene = _card_scene(lens)
+    frame = renderer.frames(scene, "postfilter")[0]
+    view = render_view(scene, scene_splats(scene), frame)
+    cw, dor = view.color_weights[0], view.depth_opacity_ranges[0]
+    gpu, ref = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
+    assert np.abs(ref - view.image).max() > 0.05  # it did blur, so the comparison means something
+
+
+@pytest.mark.parametrize("lens_name", LENSES)
+def test_render_matches_reference(renderer, lens_name):
+    scene = _card_scene(LENSES[lens_name])
+    gpu = renderer.render(scene, method="postfilter")
+    ref = render_reference(scene, method="postfilter")
+    pinhole = render_reference(dataclasses.replace(scene, lens=Lens()), method="postfilter")
+    assert np.isfinite(gpu).all()
+    assert np.abs(ref - pinhole).max() > 0.05
+    err = np.abs(gpu.astype(np.float64) - ref).max(axis=2)
+    assert np.mean(err < 1e-4) > 0.99, f"{np.mean(err < 1e-4):.4f}"
+    assert err.max() < 0.02, f"max {err.max():.4f}"
+
+
+# --- Properties -----------------------------------------------------------------------------
+def test_constant_image_stays_constant(renderer, postfilter):
+    """A weighted mean of equal values is that value, whatever the depths and weights."""
+    lens = LENSES["card_focus"]
+    scene = _card_scene(lens)
+    frame = renderer.frames(scene, "postfilter")[0]
+    view = render_view(scene, scene_splats(scene), frame)
+    image = np.broadcast_to([0.3, 0.6, 0.9, 1.0], view.image.shape)
+    gpu, ref = _both(renderer, postfilter, image, view.color_weights[0],
+                     view.depth_opacity_ranges[0], frame, lens)
+    np.testing.assert_allclose(ref, image, atol=1e-12)
+    np.testing.assert_allclose(gpu, image, atol=1e-6)
+
+
+def _bright_pixel(size: int = 48, energy: float = 100.0) -> np.ndarray:
+    image = np.zeros((size, size, 4))
+    image[..., 3] = 1.0
+    image[size // 2, size // 2, :3] = energy
+    return image
+
+
+@pytest.mark.parametrize(("pixel_depth", "depth", "focus", "tolerance"), [
+    (2.0, 2.0, 1.0, 1e-5),  # one plane: the weighted means conserve energy exactly
+    (1.5, 20.0, 1.0, 0.02),  # in front of a more blurred plane: the disc weights conserve it
+])
+def test_isolated_bright_pixel_keeps_its_energy(renderer, postfilter, pixel_depth, depth,
+                                                focus, tolerance):
+    image = _bright_pixel()
+    frame = _frame(48, 48)
+    lens = Lens(aperture_radius=0.3, focus_distance=focus)
+    z = np.full(image.shape[:2], depth)
+    z[24, 24] = pixel_depth
+    cw, dor = _layer(z)
+    _, radius = postfilter_coc(cw, dor, frame, lens)
+    assert radius[24, 24] > 5.0  # blurred well beyond the pixel, inside the image
+    for out in _both(renderer, postfilter, image, cw, dor, frame, lens):
+        assert out[..., 0].sum() == pytest.approx(100.0, rel=tolerance)
+        assert out[24, 24, 0] < 1.0  # spread out, not kept in the pixel
+        assert out[24, 24 + 4, 0] > 0.1  # over the disc
+        np.testing.assert_allclose(out[..., 3], 1.0, atol=1e-6)  # alpha: a mean of ones
+
+
+def test_pinhole_lens_returns_input(renderer, postfilter):
+    """Aperture 0: every disc is its own pixel (radius 1/2), so the image passes unchanged."""
+    scene = _card_scene(Lens())
+    frame = renderer.frames(scene, "postfilter")[0]
+    view = render_view(scene, scene_splats(scene), frame)
+    gpu, ref = _both(renderer, postfilter, view.image, view.color_weights[0],
+                     view.depth_opacity_ranges[0], frame, Lens())
+    image = np.asarray(view.image, np.float32)
+    np.testing.assert_allclose(ref, image, atol=1e-12)
+    np.testing.assert_allclose(gpu, image, atol=1e-6)
+    blurred_free = renderer.render(scene, method="splat")
+    np.testing.assert_allclose(renderer.render(scene, method="postfilter"), blurred_free,
+                               atol=1e-6)
+
+
+def test_infinite_focus_keeps_the_empty_background_sharp(renderer, postfilter):
+    """Focus at infinity: empty pixels (at infinite depth) have no CoC; a near surface does."""
+    frame = _frame(48, 32)
+    lens = Lens(aperture_radius=0.1, focus_distance=INF)
+    z = np.full((32, 48), INF)
+    z[:, 24:] = 2.0  # radius eta * a / 2 ~ 2.2 px
+    rng = np.random.default_rng(1)
+    image = np.concatenate([rng.random((32, 48, 3)), np.ones((32, 48, 1))], axis=2)
+    cw, dor = _layer(z)
+    _, radius = postfilter_coc(cw, dor, frame, lens)
+    assert radius[0, 0] == 0.5 and 2.0 < radius[0, 30] < 3.0
+    for out in _both(renderer, postfilter, image, cw, dor, frame, lens):
+        # Beyond the surface's reach (radius + 1/2 px) the background is untouched ...
+        np.testing.assert_allclose(out[:, :21], image[:, :21], atol=1e-6)
+        # ... and the surface is blurred.
+        assert np.abs(out[:, 27:] - image[:, 27:]).max() > 0.1
+
+
+def test_huge_aperture_is_capped_and_finite(renderer, postfilter):
+    lens = LENSES["huge_aperture"]
+    scene = _card_scene(lens, 32, 24)
+    frame = renderer.frames(scene, "postfilter")[0]
+    view = render_view(scene, scene_splats(scene), frame)
+    cw, dor = view.color_weights[0], view.depth_opacity_ranges[0]
+    _, radius = postfilter_coc(cw, dor, frame, lens)
+    assert radius.max() == POSTFILTER_MAX_RADIUS_PX
+    gpu, _ = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
+    # A cap far beyond the image: nearly a box mean of the whole image, inside its range.
+    assert gpu.min() >= view.image.min() - 1e-6 and gpu.max() <= view.image.max() + 1e-6
+    assert np.ptp(gpu[..., :3], axis=(0, 1)).max() < 0.5 * np.ptp(view.image[..., :3],
+                                                                   axis=(0, 1)).max()
+
+
+def test_sharp_foreground_does_not_take_the_blurred_background(renderer, postfilter):
+    """The depth rule: a background neighbour (behind) uses min(R_j, R_i), so it cannot smear
+    over an in-focus foreground; a blurred foreground still spreads over a sharp background."""
+    frame = _frame(48, 32)
+    stripes = (np.arange(48) // 3 % 2).astype(float)
+    image = np.zeros((32, 48, 4))
+    image[..., :3] = stripes[None, :, None]
+    image[..., 3] = 1.0
+    fg_color = np.array([0.2, 0.9, 0.3, 1.0])
+    image[10:22, 18:30] = fg_color
+    z = np.full((32, 48), 20.0)
+    z[10:22, 18:30] = 2.0
+
+    # In focus on the foreground: background radius ~ 9 px.
+    lens = Lens(aperture_radius=0.5, focus_distance=2.0)
+    cw, dor = _layer(z)
+    _, radius = postfilter_coc(cw, dor, frame, lens)
+    assert radius[10:22, 18:30].max() == 0.5 and radius[0, 0] > 8.0
+    for out in _both(renderer, postfilter, image, cw, dor, frame, lens):
+        np.testing.assert_allclose(out[10:22, 18:30], np.broadcast_to(fg_color, (12, 12, 4)),
+                                   atol=1e-6)
+        assert np.abs(out[10:22, 14:18] - image[10:22, 14:18]).max() > 0.2  # bg is blurred
+
+    # In focus on the background: the foreground's disc (~9 px) covers background pixels.
+    lens = Lens(aperture_radius=0.5, focus_distance=20.0)
+    for out in _both(renderer, postfilter, image, cw, dor, frame, lens):
+        np.testing.assert_allclose(out[:, :6], image[:, :6], atol=1e-6)  # out of its reach
+        assert np.abs(out[12:20, 15, 1] - image[12:20, 15, 1]).min() > 0.05
