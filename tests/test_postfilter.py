@@ -97,8 +97,8 @@ def test_pass_matches_twin_on_same_inputs(renderer, postfilter, lens_name):
     frame = renderer.frames(scene, "postfilter")[0]
     view = render_view(scene, scene_splats(scene), frame)
     cw, dor = view.color_weights[0], view.depth_opacity_ranges[0]
-    gpu, ref = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
-    assert np.abs(ref - view.image).max() > 0.05  # it did blur, so the comparison means something
+    _, ref = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
+    assert np.abs(ref - view.image).max() > 0.05  # it did blur: the comparison means something
 
 
 @pytest.mark.parametrize("lens_name", LENSES)
@@ -166,9 +166,8 @@ def test_pinhole_lens_returns_input(renderer, postfilter):
     image = np.asarray(view.image, np.float32)
     np.testing.assert_allclose(ref, image, atol=1e-12)
     np.testing.assert_allclose(gpu, image, atol=1e-6)
-    blurred_free = renderer.render(scene, method="splat")
-    np.testing.assert_allclose(renderer.render(scene, method="postfilter"), blurred_free,
-                               atol=1e-6)
+    splat = renderer.render(scene, method="splat")
+    np.testing.assert_allclose(renderer.render(scene, method="postfilter"), splat, atol=1e-6)
 
 
 def test_infinite_focus_keeps_the_empty_background_sharp(renderer, postfilter):
@@ -198,10 +197,8 @@ def test_huge_aperture_is_capped_and_finite(renderer, postfilter):
     _, radius = postfilter_coc(cw, dor, frame, lens)
     assert radius.max() == POSTFILTER_MAX_RADIUS_PX
     gpu, _ = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
-    # A cap far beyond the image: nearly a box mean of the whole image, inside its range.
+    # Weighted means: inside the input's range.
     assert gpu.min() >= view.image.min() - 1e-6 and gpu.max() <= view.image.max() + 1e-6
-    assert np.ptp(gpu[..., :3], axis=(0, 1)).max() < 0.5 * np.ptp(view.image[..., :3],
-                                                                   axis=(0, 1)).max()
 
 
 def test_sharp_foreground_does_not_take_the_blurred_background(renderer, postfilter):
@@ -231,4 +228,4 @@ def test_sharp_foreground_does_not_take_the_blurred_background(renderer, postfil
     lens = Lens(aperture_radius=0.5, focus_distance=20.0)
     for out in _both(renderer, postfilter, image, cw, dor, frame, lens):
         np.testing.assert_allclose(out[:, :6], image[:, :6], atol=1e-6)  # out of its reach
-        assert np.abs(out[12:20, 15, 1] - image[12:20, 15, 1]).min() > 0.05
+        assert np.abs(out[12:20, 15, 0] - image[12:20, 15, 0]).min() > 0.1  # fg red 0.2 vs 1

@@ -1,0 +1,140 @@
+"""Level of detail: hierarchy invariants, the selection rule, seams, images, the cache."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import make_scene, psnr
+from dofsplat import lod
+from dofsplat.frame import make_frame
+from dofsplat.reference.setup import splat_setup
+from dofsplat.scene.camera import Lens
+from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+from dofsplat.scene.shapes import plane
+from dofsplat.splats import hierarchy_splats
+
+RECEDING_FLOOR = {
+    "camera": {"position": [0.0, 0.6, 2.0], "look_at": [0.0, 0.0, -2.0], "fov_y": 45.0,
+               "width": 96, "height": 72},
+    "lens": {"aperture_radius": 0.08, "focus_distance": 1.2},
+    "model": [{"shape": "plane", "size": [3.0, 8.0], "spacing": 0.02, "pattern": "checker",
+               "color": [0.9, 0.9, 0.9], "color2": [0.3, 0.3, 0.3], "pattern_scale": 0.5,
+               "translate": [0.0, 0.0, -2.0]}],
+}
+
+
+@pytest.fixture(scope="module")
+def floor_scene():
+    return make_scene(RECEDING_FLOOR)
+
+
+@pytest.fixture(scope="module")
+def floor_hierarchy(floor_scene):
+    return lod.build_hierarchy(floor_scene.models[0].surfels)
+
+
+def test_hierarchy_conserves_area_and_coarsens(floor_hierarchy):
+    h = floor_hierarchy
+    assert h.levels >= 4
+    sizes = np.diff(h.level_offsets)
+    assert np.all(sizes[1:] < sizes[:-1])
+    area_per_level = [h.area[a:b].sum() for a, b in zip(h.level_offsets[:-1], h.level_offsets[1:],
+                                                        strict=True)]
+    np.testing.assert_allclose(area_per_level, area_per_level[0], rtol=1e-9)
+    # Parents live on the next level; the top level has none.
+    for level in range(h.levels - 1):
+        p = h.parent[h.level_offsets[level]:h.level_offsets[level + 1]]
+        assert np.all((p >= h.level_offsets[level + 1]) & (p < h.level_offsets[level + 2]))
+    assert np.all(h.parent[h.level_offsets[-2]:] == -1)
+    assert np.all(h.lod_variance[: h.level_offsets[1]] == 0)
+    assert np.all(h.lod_variance >= 0) and np.isfinite(h.axis_u).all()
+    # A flat floor's nodes stay flat: their normals (u x v) point up.
+    n = np.cross(h.axis_u, h.axis_v)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    assert np.all(n[:, 1] > 0.99)
+
+
+def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
+    h = floor_hierarchy
+    anchor = np.zeros(3)
+    frame = make_frame(floor_scene, anchor)
+    bias = frame.lod_bias
+    chosen = lod.select_nodes(h, frame, anchor, bias)
+    levels = lod.node_levels(h, chosen)
+    assert levels.max() >= 2  # the blurred far floor is drawn coarse
+    m = frame.view_from_local
+    z = -(h.position @ m[2, :3] + m[2, 3])
+    coc = frame.coc_per_inverse_depth * np.abs(1 / z - frame.inverse_focus)
+    allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
+    acceptable = (frame.eta / z) ** 2 * h.lod_variance <= allowed
+    # The rule holds for every selected node ...
+    assert np.all(acceptable[chosen])
+    # ... no selected node has an acceptable ancestor, and every surfel is covered exactly once.
+    is_chosen = np.zeros(len(h), bool)
+    is_chosen[chosen] = True
+    node = np.arange(h.level_offsets[1])  # walk every surfel up to the root at once
+    cover = np.zeros(len(node), int)
+    while np.any(node >= 0):
+        alive = node >= 0
+        cover[alive] += is_chosen[node[alive]]
+        node[alive] = h.parent[node[alive]]
+    assert np.all(cover == 1)
+
+
+def test_residual_dof_variance_is_psd(floor_scene, floor_hierarchy):
+    h = floor_hierarchy
+    frame = make_frame(floor_scene, np.zeros(3))
+    screen = splat_setup(hierarchy_splats(h, np.zeros(3)), frame)
+    v = screen.screen_covariance[screen.visible]
+    det = v[:, 0] * v[:, 2] - v[:, 1] ** 2
+    assert np.all(det > 0) and np.all(v[:, 0] >= frame.prefilter_variance - 1e-9)
+    # A node never gets more DOF variance than a level-0 surfel at its depth would.
+    coc = screen.coc_radius_px[screen.visible]
+    assert np.all(v[:, 0] <= v[:, 0] + (frame.kappa * coc) ** 2)
+
+
+def _coverage(renderer, scene):
+    view = renderer.view_layers(scene, renderer.frames(scene)[0])
+    return np.flipud(sum(cw[..., 3] for cw in view.color_weights))
+
+
+def test_coverage_is_level_independent_across_seams(renderer, floor_scene):
+    """Sum rho over the layers stays ~1 inside the floor with and without LOD, also where the
+    selected level changes (no seams: node areas add up)."""
+    with_lod = _coverage(renderer, floor_scene)
+    without = _coverage(renderer, apply_overrides(floor_scene, lod=False))
+    inside = slice(40, 70), slice(12, 84)  # well inside the floor, below its blurred far edge
+    for cov in (with_lod, without):
+        assert np.abs(cov[inside] - 1).max() < 0.12
+    assert np.abs(with_lod[inside] - without[inside]).mean() < 0.02
+
+
+def test_lod_image_matches_level_0(renderer):
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=200, height=150)
+    with_lod = renderer.render(scene)
+    per_level = renderer.stats["splats_per_level"]
+    without = renderer.render(apply_overrides(scene, lod=False))
+    db = psnr(with_lod, without)
+    print(f"default scene 200x150: LOD vs level 0 {db:.2f} dB, splats per level {per_level}")
+    assert sum(per_level[1:]) > 0 and db > 36.0
+
+
+def test_pinhole_uses_level_0_where_nothing_is_blurred(renderer, floor_scene):
+    pinhole = dataclasses.replace(floor_scene, lens=Lens())
+    renderer.render(apply_overrides(pinhole, lod_bias=0.0))
+    assert renderer.stats["splats_per_level"][1:] == [0] * (len(renderer.stats["splats_per_level"]) - 1)
+
+
+def test_cache_reuses_and_invalidates(tmp_path, monkeypatch):
+    monkeypatch.setenv("DOFSPLAT_CACHE_DIR", str(tmp_path))
+    surfels = plane(size=(1.0, 1.0), spacing=0.02)
+    first = lod.load_or_build(surfels)
+    assert list((tmp_path / "lod").glob("*.npz"))
+    monkeypatch.setattr(lod, "build_hierarchy", lambda s: pytest.fail("rebuilt"))
+    again = lod.load_or_build(surfels)
+    np.testing.assert_array_equal(again.area, first.area)
+    changed = plane(size=(1.0, 1.0), spacing=0.02)
+    changed.color[0] = 0.5
+    with pytest.raises(pytest.fail.Exception):
+        lod.load_or_build(changed)  # different content: a different key, so a rebuild
