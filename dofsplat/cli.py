@@ -101,6 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="time N frames after one warm-up (frame_ms = median)")
     render.add_argument("--stats", help="write frame statistics to this JSON file")
     render.set_defaults(run=cmd_render)
+
+    from dofsplat.bench import register as register_benchmarks  # argparse only: no matplotlib
+
+    register_benchmarks(commands)
     return parser
 
 

@@ -2,7 +2,7 @@
 
 Tolerances. On identical inputs the GPU pass (float32) and the twin (float64) differ only by
 rounding: each output is a weighted mean of at most ~13k float32 terms (the 64 px cap), so
-agreement to 2e-5 of full scale is expected (measured: ~1e-6 typical, 8e-6 at the cap); the soft
+agreement to 2e-5 of full scale is expected (measured: <= 5e-7 typical, 9e-6 at the cap); the soft
 1-px disc edge makes every weight continuous in the CoC radius and the distance, so no tap flips
 between in and out. End to end the pinhole layer buffers themselves may differ at a few
 silhouette pixels (a fringe fragment on the other side of a tie, tests/test_twin.py); the blur
@@ -19,9 +19,9 @@ from conftest import CARD_OVER_WALL, make_scene
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
 from dofsplat.frame import Frame, make_frame
 from dofsplat.gl.passes import LayerTargets, read_texture
-from dofsplat.gl.postfilter import PostfilterPass
+from dofsplat.gl.postfilter import POSTFILTER_TILE_PX, PostfilterPass
 from dofsplat.reference import render_reference, render_view
-from dofsplat.reference.postfilter import postfilter_coc, postfilter_pass
+from dofsplat.reference.postfilter import disc_area, postfilter_coc, postfilter_pass
 from dofsplat.scene.camera import Lens
 from dofsplat.splats import scene_splats
 
@@ -125,7 +125,55 @@ def test_constant_image_stays_constant(renderer, postfilter):
     gpu, ref = _both(renderer, postfilter, image, view.color_weights[0],
                      view.depth_opacity_ranges[0], frame, lens)
     np.testing.assert_allclose(ref, image, atol=1e-12)
-    np.testing.assert_allclose(gpu, image, atol=1e-6)
+    np.testing.assert_allclose(gpu, image, atol=1e-5)  # float32 sums of up to ~13k terms
+
+
+def test_tile_windows_lose_no_neighbour(renderer, postfilter):
+    """The GPU bounds each pixel's loop by its tile's window; the twin loops over one global
+    window. Scattered blurred pixels (radius 2 px to the 64 px cap) over a sharp plane put
+    discs that end just across tile borders everywhere: any neighbour the tiles miss shows."""
+    rng = np.random.default_rng(7)
+    frame = _frame(80, 48)
+    lens = Lens(aperture_radius=0.3, focus_distance=4.0)
+    z = np.full((48, 80), 4.0)
+    near = rng.random((48, 80)) < 0.01
+    z[near] = rng.uniform(0.2, 2.0, near.sum())
+    cw, dor = _layer(z)
+    _, radius = postfilter_coc(cw, dor, frame, lens)
+    assert radius.max() == POSTFILTER_MAX_RADIUS_PX and np.median(radius[near]) < 30.0
+    image = np.concatenate([rng.random((48, 80, 3)), np.ones((48, 80, 1))], axis=2)
+    image[near, :3] *= 10.0  # bright, so that a missed contribution is large
+    _both(renderer, postfilter, image, cw, dor, frame, lens)
+
+
+#: The farthest tile (along an axis) that a disc of radius <= the cap reaches, counted here
+#: independently of the pass's own POSTFILTER_TILE_REACH: tiles n apart are (n-1)*TILE+1 px apart.
+FARTHEST_TILE = max(n for n in range(1, 64)
+                    if (n - 1) * POSTFILTER_TILE_PX + 1 - 0.25 <= POSTFILTER_MAX_RADIUS_PX)
+
+
+@pytest.mark.parametrize("tiles", [(1, 0), (2, 0), (3, 0), (FARTHEST_TILE, 0), (1, 1), (2, 2)])
+def test_disc_reaches_across_tiles_to_its_edge(renderer, postfilter, tiles):
+    """A blurred pixel in the corner of tile (0, 0) whose disc ends a quarter pixel beyond the
+    nearest pixel of tile ``tiles``: that pixel must get exactly its edge weight (cover 1/4)."""
+    width, height = 80, 48
+    frame = _frame(width, height)
+    tx, ty = tiles
+    gap = np.array([max(t - 1, 0) * POSTFILTER_TILE_PX + min(t, 1) for t in tiles], float)
+    radius = float(np.hypot(*gap)) - 0.25
+    lens = Lens(aperture_radius=radius / frame.eta, focus_distance=1.0)
+    z = np.ones((height, width))
+    z[15, 15] = 0.5  # R = eta * a * |2 - 1| = radius; the plane at z = 1 is sharp
+    image = np.zeros((height, width, 4))
+    image[..., 3] = 1.0
+    image[15, 15, :3] = 1000.0
+    cw, dor = _layer(z)
+    gpu = _gpu(renderer, postfilter, image, cw, dor, frame, lens)
+    edge = 0.25 / disc_area(radius)
+    target = (15 + int(gap[1]), 15 + int(gap[0]))
+    assert gpu[target][0] == pytest.approx(1000.0 * edge / (1.0 + edge), rel=1e-4)
+    beyond = (target[0] + (ty > 0), target[1] + (tx > 0))
+    assert gpu[beyond][0] == 0.0
 
 
 def _bright_pixel(size: int = 48, energy: float = 100.0) -> np.ndarray:

@@ -5,6 +5,7 @@ centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sampl
 ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
 """
 
+import functools
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -40,6 +41,18 @@ class ViewLayers:
     color_weights: list[np.ndarray] = field(default_factory=list)
     depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
     image: np.ndarray | None = None
+
+
+def _on_own_context(method):
+    """Run a Renderer method with its context current: a process may hold several contexts
+    (a second Renderer, the viewer's window), and GL calls go to whichever one is current."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.ctx:
+            return method(self, *args, **kwargs)
+
+    return wrapper
 
 
 class Renderer:
@@ -116,12 +129,14 @@ class Renderer:
             keep.image = read_texture(image)
         return image, len(used)
 
+    @_on_own_context
     def view_layers(self, scene: Scene, frame: Frame) -> ViewLayers:
         """Every layer of one view read back (for tests and debugging)."""
         keep = ViewLayers()
         self._render_view(scene, frame, keep)
         return keep
 
+    @_on_own_context
     def setup(self, scene: Scene, frame: Frame) -> ScreenSplats:
         """The setup stage's per-splat outputs (transform feedback), for tests."""
         splat_set = self._upload(scene)
@@ -136,6 +151,7 @@ class Renderer:
         )
 
     # --- a whole image -----------------------------------------------------------------------
+    @_on_own_context
     def render(self, scene: Scene, *, method: str | None = None, samples: int | None = None,
                repeat: int = 1) -> np.ndarray:
         """The image of ``scene`` as (H, W, 4) float32 linear RGBA, rows top to bottom.
@@ -192,6 +208,7 @@ class Renderer:
         }
 
 
+    @_on_own_context
     def release(self) -> None:
         for obj in (self._geometry, self._targets):
             if obj is not None:

@@ -1,0 +1,203 @@
+"""What every benchmark shares (DESIGN §7): the machine it ran on, frame timing, the CoC a lens
+gives a scene, PSNR, and JSON output.
+
+Timings are medians of repeated frames after one warm-up, each read back to ``ctx.finish()``
+(:meth:`dofsplat.gl.renderer.Renderer.render` times one frame per call). They are compared as
+ratios within one run, never against thresholds.
+"""
+
+import datetime
+import json
+import math
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from dofsplat.errors import DofsplatError
+from dofsplat.gl.renderer import Renderer
+from dofsplat.scene import Scene
+
+T = TypeVar("T")
+
+#: PSNR of two identical images: the MSE is floored so that the value stays finite in JSON.
+PSNR_MSE_FLOOR = 1e-20
+
+
+# --- the machine ---------------------------------------------------------------------------------
+
+
+def cpu_model() -> str:
+    """The CPU's marketing name: /proc/cpuinfo's "model name" (Linux), else platform's guess."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine_info(gl_renderer: str) -> dict[str, Any]:
+    """Where a benchmark ran: GL renderer string, CPU, cores, library versions, date (UTC)."""
+    import moderngl
+
+    return {
+        "gl_renderer": gl_renderer,
+        "cpu": cpu_model(),
+        "platform_processor": platform.processor(),
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "moderngl": moderngl.__version__,
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+    }
+
+
+def require_matplotlib() -> None:
+    """Fail before the work, not after it, when the charts cannot be drawn."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise DofsplatError(
+            "dofsplat bench draws its charts with matplotlib, which is not installed; "
+            "install it with: pip install 'dofsplat[bench]'"
+        ) from None
+
+
+# --- timing --------------------------------------------------------------------------------------
+
+
+def timed(fn: Callable[[], T]) -> tuple[T, float]:
+    """``fn()`` and its wall time in milliseconds."""
+    start = time.perf_counter()
+    result = fn()
+    return result, 1e3 * (time.perf_counter() - start)
+
+
+@dataclass
+class FrameTiming:
+    """A scene's frame time: the median of ``frames_ms`` (taken after one warm-up frame), or the
+    warm-up frame itself when the point's time budget allowed no further frame."""
+
+    frame_ms: float
+    warmup_ms: float
+    frames_ms: list[float]
+    stats: dict[str, Any]
+    image: np.ndarray = field(repr=False)
+
+    @property
+    def from_warmup(self) -> bool:
+        return not self.frames_ms
+
+
+def time_frames(renderer: Renderer, scene: Scene, repeats: int, budget_s: float, *,
+                method: str | None = None, samples: int | None = None) -> FrameTiming:
+    """One warm-up frame, then up to ``repeats`` timed frames while they fit in ``budget_s``
+    (estimated from the warm-up), each through ``Renderer.render`` to ``ctx.finish()``.
+
+    A frame slower than the whole budget is timed once, by its warm-up (its first-use costs,
+    e.g. the shader JIT of a software rasteriser, are then a negligible share of it).
+    """
+    image = renderer.render(scene, method=method, samples=samples)
+    warmup_ms = float(renderer.stats["frame_ms"])
+    count = min(repeats, int(1e3 * budget_s / max(warmup_ms, 1e-3)))
+    frames_ms = []
+    for _ in range(count):
+        image = renderer.render(scene, method=method, samples=samples)
+        frames_ms.append(float(renderer.stats["frame_ms"]))
+    frame_ms = statistics.median(frames_ms) if frames_ms else warmup_ms
+    return FrameTiming(frame_ms, warmup_ms, frames_ms, dict(renderer.stats), image)
+
+
+# --- lens ----------------------------------------------------------------------------------------
+
+
+def coc_per_aperture(scene: Scene) -> float:
+    """``eta * max |1/z - 1/P|`` over the surfel centres inside the view frustum: the largest
+    CoC radius in pixels per unit of aperture radius, so that ``a = R / coc_per_aperture``
+    gives a largest CoC of R pixels (DESIGN §1, R(z) = eta a |1/z - 1/P|)."""
+    cam = scene.camera
+    view = cam.view_matrix()
+    best = 0.0
+    for model in scene.models:
+        if not len(model.surfels):
+            continue
+        eye = model.surfels.position @ view[:3, :3].T + view[:3, 3]
+        z = -eye[:, 2]
+        in_depth = (z >= cam.near) & (z <= cam.far)
+        z_safe = np.where(in_depth, z, 1.0)
+        px = eye[:, :2] / z_safe[:, None] * cam.eta
+        half = 0.5 * np.array([cam.width, cam.height])
+        inside = in_depth & np.all(np.abs(px) <= half, axis=1)
+        if inside.any():
+            best = max(best, float(np.abs(1.0 / z[inside] - scene.lens.inverse_focus).max()))
+    return cam.eta * best
+
+
+def aperture_for_coc(scene: Scene, coc_px: float) -> float:
+    """The aperture radius that gives ``scene`` a largest CoC radius of ``coc_px`` pixels."""
+    if coc_px == 0:
+        return 0.0
+    per_aperture = coc_per_aperture(scene)
+    if per_aperture <= 0:
+        raise DofsplatError("cannot blur this view: every visible surfel lies on the focus plane")
+    return coc_px / per_aperture
+
+
+# --- error ---------------------------------------------------------------------------------------
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR in dB over the RGB channels, peak 1 (linear values); at most 200 dB."""
+    diff = np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]
+    mse = float(np.mean(diff * diff))
+    return 10.0 * math.log10(1.0 / max(mse, PSNR_MSE_FLOOR))
+
+
+# --- output --------------------------------------------------------------------------------------
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready: NumPy scalars and arrays become Python ones, non-finite floats null."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json(path: Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` as indented JSON, atomically (a crash never leaves half a file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(_plain(data), f, indent=2, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def log(message: str) -> None:
+    """Progress on stdout, flushed (benchmarks run for minutes)."""
+    print(message, flush=True)

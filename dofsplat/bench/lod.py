@@ -1,0 +1,528 @@
+"""``dofsplat bench lod``: frame time against the largest CoC radius, with and without LOD.
+
+The claim under test (DESIGN §3 "LOD", §7): without LOD the fragment count, and so the frame
+time, grows like the CoC variance times the surfel count; with LOD it stays about flat. For each
+scene and each target CoC radius R (pixels) the aperture is solved from
+``R = eta * a * max |1/z - 1/P|`` over the surfel centres in view, the focus distance kept
+(R = 0 is the pinhole), and one series of frames is timed with LOD and one without.
+
+Scenes: (a) the default scene; (b) the same layout with every shape's spacing shrunk until it has
+at least a million surfels (its hierarchy build and warm-cache reload are timed too); (c) a real
+scan (``igea.ply``: vertices only, normals, radii and area weights estimated here) when present.
+On the default scene the LOD and no-LOD images are also scored against the lens-sampling
+reference (``method="accum"``) at every blur level.
+
+Without LOD a strongly blurred frame of a large scene takes minutes on a software rasteriser, so
+a no-LOD point whose time, predicted from the last measured point of its series by
+:func:`predicted_ms`, exceeds the frame cap is skipped and recorded as such. Each point is timed
+with up to ``repeats`` frames after a warm-up while they fit in the point's time budget; a frame
+longer than the whole budget is timed once, by its warm-up.
+
+Writes ``lod.json`` and ``lod.png`` (``lod-quick.*`` with ``--quick``) into the output folder.
+"""
+
+import copy
+import dataclasses
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dofsplat import lod
+from dofsplat.bench.common import (
+    FrameTiming,
+    aperture_for_coc,
+    coc_per_aperture,
+    log,
+    machine_info,
+    psnr,
+    require_matplotlib,
+    time_frames,
+    timed,
+    write_json,
+)
+from dofsplat.errors import DofsplatError
+from dofsplat.gl.renderer import Renderer
+from dofsplat.scene import Light, Model, RenderSettings, Scene
+from dofsplat.scene.camera import Camera, Lens
+from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene, scene_from_dict
+from dofsplat.surfels import Surfels
+from dofsplat.surfels.area import area_weights
+from dofsplat.surfels.estimate import estimate_normals, estimate_radii
+
+#: The largest CoC radii (pixels) of the full benchmark, and the subset ``--quick`` runs.
+FULL_COC_PX = (0.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+QUICK_COC_PX = (0.0, 4.0, 32.0)
+#: The blur at which the summary compares the LOD frame with the pinhole frame.
+SUMMARY_COC_PX = 32.0
+#: The real scan used when present (the repository's sibling ``shared/models`` folder).
+DEFAULT_SCAN = Path(__file__).resolve().parents[3] / "shared" / "models" / "igea.ply"
+#: Surfel count of the dense scene (b).
+DENSE_SURFELS = 1_000_000
+#: Colour of the scan (it has none), linear RGB: a plaster white.
+SCAN_COLOR = (0.78, 0.74, 0.68)
+#: The scan is seen from this direction (its face looks along +z, y up), framed to fit.
+SCAN_VIEW_DIRECTION = (0.35, 0.25, 1.0)
+SCAN_FOV_Y = 40.0
+
+#: PSNRs at or above this are identical images (``common.psnr`` caps them at 200 dB).
+IDENTICAL_DB = 100.0
+
+#: No-LOD cost model, only used to skip points predicted to be too slow: the fragments of a
+#: splat grow with its footprint variance, ~ (1 + (R / 8 px)^2), and a blurred view peels
+#: several layers, ~ 5x the single-layer pinhole view (fitted on llvmpipe, default scene:
+#: within 30 % from 0 to 32 px; it overestimates at large R where the viewport clips splats).
+COST_COC_SCALE_PX = 8.0
+COST_BLURRED_FACTOR = 5.0
+
+
+@dataclass(frozen=True)
+class LodBenchConfig:
+    """What one run measures. ``quick()`` and ``full()`` are the command line's two modes."""
+
+    mode: str
+    coc_px: tuple[float, ...]
+    width: int
+    height: int
+    repeats: int  # timed frames per point after the warm-up (fewer where the budget ends)
+    point_budget_s: float  # time allowed to the timed frames of one point
+    frame_cap_s: float  # skip a no-LOD point whose frame is predicted slower than this ...
+    psnr_frame_cap_s: float  # ... or, on the PSNR scene (its image is needed), than this
+    accum_samples: int  # lens samples of the reference on the PSNR scene; 0: no PSNR
+    dense_surfels: int | None  # surfels of scene (b); None: leave it out
+    scan: Path | None  # vertex PLY of scene (c); None: leave it out
+    lod_bias: float | None = None  # None: the scene's (the default, DEFAULT_LOD_BIAS)
+
+    @classmethod
+    def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+        return cls("quick", QUICK_COC_PX, 96, 72, repeats=2, point_budget_s=2.0,
+                   frame_cap_s=6.0, psnr_frame_cap_s=6.0, accum_samples=64,
+                   dense_surfels=DENSE_SURFELS, scan=scan)
+
+    @classmethod
+    def full(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+        return cls("full", FULL_COC_PX, 160, 120, repeats=5, point_budget_s=8.0,
+                   frame_cap_s=60.0, psnr_frame_cap_s=240.0, accum_samples=256,
+                   dense_surfels=DENSE_SURFELS, scan=scan)
+
+
+@dataclass
+class BenchScene:
+    """One benchmarked scene at the benchmark's resolution, with what it took to make."""
+
+    name: str
+    scene: Scene
+    description: str
+    setup_s: float
+    psnr: bool = False  # score LOD and no-LOD against accum on this scene
+    time_hierarchy: bool = False  # time build_hierarchy and the warm-cache reload
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+# --- scenes ------------------------------------------------------------------------------------
+
+
+def default_scene(width: int, height: int) -> BenchScene:
+    """(a) ``scenes/default.toml`` at the benchmark resolution."""
+    scene, ms = timed(lambda: load_scene(DEFAULT_SCENE_PATH))
+    return BenchScene("default", apply_overrides(scene, width=width, height=height),
+                      f"{DEFAULT_SCENE_PATH.name}", ms / 1e3, psnr=True)
+
+
+def dense_scene(min_surfels: int, width: int, height: int,
+                default_surfels: int | None = None) -> BenchScene:
+    """(b) The default scene's layout with every shape's ``spacing`` scaled down by one factor,
+    about the smallest reduction that gives at least ``min_surfels`` surfels.
+    ``default_surfels``: the default scene's count, where already known."""
+    start = time.perf_counter()
+    data = tomllib.loads(DEFAULT_SCENE_PATH.read_text())
+    base = default_surfels or load_scene(DEFAULT_SCENE_PATH).surfel_count
+    factor = math.sqrt(base / min_surfels)  # counts go as 1 / spacing^2 (> 1: sparser)
+    for _ in range(20):
+        scaled = copy.deepcopy(data)
+        for model in scaled.get("model", []):
+            if "spacing" in model:
+                model["spacing"] *= factor
+        scene = scene_from_dict(scaled, DEFAULT_SCENE_PATH.parent, f"dense {DEFAULT_SCENE_PATH}")
+        if scene.surfel_count >= min_surfels:
+            break
+        factor *= 0.98
+    else:
+        raise DofsplatError(f"cannot reach {min_surfels} surfels by shrinking the spacings of "
+                            f"{DEFAULT_SCENE_PATH}")
+    setup_s = time.perf_counter() - start
+    return BenchScene("dense", apply_overrides(scene, width=width, height=height),
+                      f"{DEFAULT_SCENE_PATH.name}, every spacing x {factor:.3f}", setup_s,
+                      time_hierarchy=True, info={"spacing_factor": factor})
+
+
+def read_scan_surfels(path: Path) -> tuple[Surfels, dict[str, Any]]:
+    """The vertices of a PLY scan (other elements, e.g. ``tristrips``, ignored) as surfels:
+    PCA normals oriented over the k-NN graph, k-NN radii, partition-of-unity area weights.
+    Rows with a non-finite coordinate are dropped (and counted)."""
+    from plyfile import PlyData
+
+    try:
+        vertex = PlyData.read(str(path))["vertex"]
+        position = np.stack([vertex[c] for c in ("x", "y", "z")], axis=1).astype(np.float64)
+    except (OSError, KeyError, ValueError) as err:
+        raise DofsplatError(f"{path}: cannot read the scan's x y z vertices ({err})") from None
+    finite = np.isfinite(position).all(axis=1)
+    position = position[finite]
+    if len(position) < 3:
+        raise DofsplatError(f"{path}: fewer than 3 finite vertices")
+    timings: dict[str, Any] = {"vertices": len(position), "dropped_rows": int((~finite).sum())}
+    normal, timings["normals_ms"] = timed(lambda: estimate_normals(position))
+    radius, timings["radii_ms"] = timed(lambda: estimate_radii(position))
+    area, timings["area_weights_ms"] = timed(lambda: area_weights(position, normal, radius))
+    color = np.broadcast_to(np.asarray(SCAN_COLOR, np.float32), position.shape)
+    return Surfels(position, normal, radius, color, None, area), timings
+
+
+def scan_scene(path: Path, width: int, height: int) -> BenchScene:
+    """(c) A scan, framed from ``SCAN_VIEW_DIRECTION`` to fit the view, focused on its centre,
+    lit by one directional light."""
+    (surfels, info), ms = timed(lambda: read_scan_surfels(path))
+    centre = 0.5 * (surfels.position.min(axis=0) + surfels.position.max(axis=0))
+    bound = float(np.linalg.norm(surfels.position - centre, axis=1).max())
+    distance = bound / math.sin(math.radians(SCAN_FOV_Y) / 2.0)  # the bounding sphere fits
+    direction = np.asarray(SCAN_VIEW_DIRECTION) / np.linalg.norm(SCAN_VIEW_DIRECTION)
+    camera = Camera(position=tuple(centre + distance * direction), look_at=tuple(centre),
+                    fov_y=SCAN_FOV_Y, width=width, height=height, near=0.05 * distance,
+                    far=10.0 * distance)
+    scene = Scene(
+        camera=camera,
+        lens=Lens(focus_distance=distance),
+        render=RenderSettings(shading="phong", background=(0.55, 0.65, 0.8), ambient=0.25),
+        lights=[Light(direction=(-0.4, -1.0, -0.6), color=(1.0, 0.97, 0.9), intensity=0.9)],
+        models=[Model(name=path.stem, surfels=surfels, specular=0.2)],
+        path=path,
+    )
+    return BenchScene(path.stem, scene, f"{path.name}: vertices only, normals, radii and area "
+                      "weights estimated", ms / 1e3, info=info)
+
+
+# --- measuring ---------------------------------------------------------------------------------
+
+
+def _cost(coc_px: float) -> float:
+    blurred = COST_BLURRED_FACTOR if coc_px > 0 else 1.0
+    return blurred * (1.0 + (coc_px / COST_COC_SCALE_PX) ** 2)
+
+
+def predicted_ms(measured_ms: float, measured_coc_px: float, coc_px: float) -> float:
+    """No-LOD frame time at ``coc_px`` extrapolated from one measured at ``measured_coc_px``."""
+    return measured_ms * _cost(coc_px) / _cost(measured_coc_px)
+
+
+def _point(coc_px: float, aperture: float, use_lod: bool, t: FrameTiming) -> dict[str, Any]:
+    s = t.stats
+    return {
+        "coc_px": coc_px, "aperture_radius": aperture, "lod": use_lod,
+        "frame_ms": t.frame_ms, "warmup_ms": t.warmup_ms, "frames_ms": t.frames_ms,
+        "frames_timed": len(t.frames_ms), "from_warmup": t.from_warmup,
+        "splats": s["splats"], "splats_per_level": s["splats_per_level"], "layers": s["layers"],
+        "max_coc_px": s["max_coc_px"], "surfels": s["surfels"],
+    }
+
+
+def measure_series(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
+                   use_lod: bool) -> tuple[list[dict[str, Any]], dict[float, np.ndarray]]:
+    """One scene's points at every CoC radius, with or without LOD; the images by radius."""
+    points: list[dict[str, Any]] = []
+    images: dict[float, np.ndarray] = {}
+    cap_s = config.psnr_frame_cap_s if bench.psnr else config.frame_cap_s
+    last: tuple[float, float] | None = None  # (CoC, frame ms) of the last measured point
+    for coc in config.coc_px:
+        aperture = aperture_for_coc(bench.scene, coc)
+        label = f"  {bench.name:>8} {'LOD' if use_lod else 'no LOD':>6} R={coc:4g} px"
+        if not use_lod and last is not None:
+            guess = predicted_ms(last[1], last[0], coc)
+            if guess > 1e3 * cap_s:
+                points.append({"coc_px": coc, "aperture_radius": aperture, "lod": use_lod,
+                               "skipped": f"predicted {guess / 1e3:.0f} s per frame, over the "
+                               f"{cap_s:g} s cap", "predicted_ms": guess})
+                log(f"{label}: skipped (predicted {guess / 1e3:.0f} s > {cap_s:g} s)")
+                continue
+        scene = apply_overrides(bench.scene, aperture_radius=aperture, lod=use_lod,
+                                lod_bias=config.lod_bias)
+        t = time_frames(renderer, scene, config.repeats, config.point_budget_s)
+        points.append(_point(coc, aperture, use_lod, t))
+        images[coc] = t.image
+        last = (coc, t.frame_ms)
+        log(f"{label}: {t.frame_ms:9.1f} ms ({len(t.frames_ms)} frames), "
+            f"{t.stats['splats']} splats, {t.stats['layers']} layers, "
+            f"max CoC {t.stats['max_coc_px']:.1f} px")
+    return points, images
+
+
+def hierarchy_times(scene: Scene) -> dict[str, Any]:
+    """Time ``build_hierarchy`` and ``load_or_build`` on a warm cache, summed over the models
+    (the renderer's LOD frames have already put every hierarchy in the cache)."""
+    build_ms = reload_ms = 0.0
+    nodes, hits = 0, True
+    for model in scene.models:
+        path = lod.cache_dir() / "lod" / f"{lod.content_key(model.surfels)}.npz"
+        if not path.is_file():
+            lod.load_or_build(model.surfels)  # warm it (a no-op where the cache is read-only)
+        hits &= path.is_file()
+        h, ms = timed(lambda m=model: lod.build_hierarchy(m.surfels))
+        build_ms += ms
+        nodes += len(h)
+        _, ms = timed(lambda m=model: lod.load_or_build(m.surfels))
+        reload_ms += ms
+    return {"surfels": scene.surfel_count, "nodes": nodes, "build_hierarchy_ms": build_ms,
+            "load_or_build_warm_ms": reload_ms, "cache_hit": hits, "cache_dir": lod.cache_dir()}
+
+
+def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
+                 lod_images: dict[float, np.ndarray],
+                 level0_images: dict[float, np.ndarray]) -> list[dict[str, Any]]:
+    """Per blur level: PSNR of LOD vs no-LOD, and of each vs ``accum`` (the ground truth)."""
+    rows = []
+    for coc in config.coc_px:
+        aperture = aperture_for_coc(bench.scene, coc)
+        scene = apply_overrides(bench.scene, aperture_radius=aperture, method="accum",
+                                samples=config.accum_samples)
+        reference, ms = timed(lambda s=scene: renderer.render(s))
+        with_lod, level0 = lod_images.get(coc), level0_images.get(coc)
+        row = {
+            "coc_px": coc, "accum_samples": config.accum_samples if aperture > 0 else 1,
+            "accum_ms": ms,
+            "lod_vs_no_lod_db": None if with_lod is None or level0 is None
+            else psnr(with_lod, level0),
+            "lod_vs_accum_db": None if with_lod is None else psnr(with_lod, reference),
+            "no_lod_vs_accum_db": None if level0 is None else psnr(level0, reference),
+        }
+        rows.append(row)
+        log(f"  PSNR R={coc:4g} px: LOD/no-LOD {_db(row['lod_vs_no_lod_db'])}, "
+            f"LOD/accum {_db(row['lod_vs_accum_db'])}, "
+            f"no-LOD/accum {_db(row['no_lod_vs_accum_db'])} ({ms / 1e3:.0f} s accum)")
+    return rows
+
+
+def _db(value: float | None) -> str:
+    return "  n/a  " if value is None else f"{value:5.1f} dB"
+
+
+def _frame_ms(points: list[dict[str, Any]], coc: float) -> float | None:
+    for p in points:
+        if p["coc_px"] == coc and "frame_ms" in p:
+            return p["frame_ms"]
+    return None
+
+
+def summarise(result: dict[str, Any]) -> dict[str, Any]:
+    """Per scene: pinhole frame times, the LOD frame at ``SUMMARY_COC_PX`` over the pinhole
+    frame (no LOD and LOD), and the no-LOD / LOD speed-up at every radius both measured."""
+    out = {}
+    for s in result["scenes"]:
+        with_lod, level0 = s["lod"], s["no_lod"]
+        pin_lod, pin_level0 = _frame_ms(with_lod, 0.0), _frame_ms(level0, 0.0)
+        at = _frame_ms(with_lod, SUMMARY_COC_PX)
+        speedup = {}
+        for p in with_lod:
+            other = _frame_ms(level0, p["coc_px"])
+            if "frame_ms" in p and other is not None:
+                speedup[f"{p['coc_px']:g}"] = other / p["frame_ms"]
+        out[s["name"]] = {
+            "pinhole_no_lod_ms": pin_level0, "pinhole_lod_ms": pin_lod,
+            f"lod_{SUMMARY_COC_PX:g}px_ms": at,
+            f"lod_{SUMMARY_COC_PX:g}px_over_pinhole_no_lod": _ratio(at, pin_level0),
+            f"lod_{SUMMARY_COC_PX:g}px_over_pinhole_lod": _ratio(at, pin_lod),
+            "no_lod_over_lod_by_coc": speedup,
+        }
+    return out
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None or b == 0 else a / b
+
+
+# --- the run -----------------------------------------------------------------------------------
+
+
+def make_scenes(config: LodBenchConfig, notes: list[str]) -> list[BenchScene]:
+    scenes = [default_scene(config.width, config.height)]
+    if config.dense_surfels is not None:
+        scenes.append(dense_scene(config.dense_surfels, config.width, config.height,
+                                  scenes[0].scene.surfel_count))
+    if config.scan is not None:
+        if config.scan.is_file():
+            scenes.append(scan_scene(config.scan, config.width, config.height))
+        else:
+            notes.append(f"scan scene skipped: {config.scan} not found")
+    return scenes
+
+
+def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
+        renderer: Renderer | None = None) -> dict[str, Any]:
+    """Measure everything ``config`` asks for; write ``lod[-quick].json`` (and ``.png``) into
+    ``out_dir``; return the result."""
+    if plot:
+        require_matplotlib()
+    start = time.perf_counter()
+    renderer = renderer or Renderer()
+    notes: list[str] = []
+    log(f"dofsplat bench lod ({config.mode}): {config.width}x{config.height}, CoC "
+        f"{', '.join(f'{c:g}' for c in config.coc_px)} px, on {renderer.gl_renderer}")
+    scenes = make_scenes(config, notes)
+    result: dict[str, Any] = {
+        "benchmark": "lod", "mode": config.mode, "machine": machine_info(renderer.gl_renderer),
+        "config": dataclasses.asdict(config), "scenes": [], "psnr": None, "notes": notes,
+    }
+    for bench in scenes:
+        log(f"{bench.name}: {bench.scene.surfel_count} surfels ({bench.description}), "
+            f"made in {bench.setup_s:.1f} s")
+        entry: dict[str, Any] = {
+            "name": bench.name, "description": bench.description,
+            "surfels": bench.scene.surfel_count, "width": bench.scene.camera.width,
+            "height": bench.scene.camera.height, "focus_distance": bench.scene.lens.focus_distance,
+            "coc_px_per_aperture": coc_per_aperture(bench.scene), "setup_s": bench.setup_s,
+            **bench.info,
+        }
+        entry["lod"], lod_images = measure_series(renderer, bench, config, True)
+        if bench.time_hierarchy:
+            entry["hierarchy"] = hierarchy_times(bench.scene)
+            h = entry["hierarchy"]
+            log(f"  hierarchy of {h['surfels']} surfels: build {h['build_hierarchy_ms']:.0f} ms, "
+                f"warm-cache reload {h['load_or_build_warm_ms']:.0f} ms")
+        entry["no_lod"], level0_images = measure_series(renderer, bench, config, False)
+        if bench.psnr and config.accum_samples > 0:
+            result["psnr"] = {"scene": bench.name, "levels": measure_psnr(
+                renderer, bench, config, lod_images, level0_images)}
+        result["scenes"].append(entry)
+        renderer.release()  # drop this scene's splats before the next one is uploaded
+    result["summary"] = summarise(result)
+    result["wall_s"] = time.perf_counter() - start
+    stem = "lod" if config.mode == "full" else f"lod-{config.mode}"
+    json_path = write_json(out_dir / f"{stem}.json", result)
+    log(report(result))
+    log(f"wrote {json_path}")
+    if plot:
+        log(f"wrote {plot_result(result, out_dir / f'{stem}.png')}")
+    return result
+
+
+# --- output ------------------------------------------------------------------------------------
+
+
+def report(result: dict[str, Any]) -> str:
+    """The result as plain-text tables."""
+    lines = [f"\nGL renderer: {result['machine']['gl_renderer']}; CPU: {result['machine']['cpu']} "
+             f"x {result['machine']['cores']}"]
+    for s in result["scenes"]:
+        lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}")
+        lines.append(f"{'CoC px':>7} | {'LOD ms':>9} {'splats':>8} {'lay':>3} | "
+                     f"{'no-LOD ms':>9} {'splats':>8} {'lay':>3} | {'speed-up':>8}")
+        level0 = {p["coc_px"]: p for p in s["no_lod"]}
+        for p in s["lod"]:
+            q = level0.get(p["coc_px"], {})
+            lines.append(f"{p['coc_px']:7g} | {_cell(p)} | {_cell(q)} | " + (
+                f"{q['frame_ms'] / p['frame_ms']:7.1f}x" if "frame_ms" in q and "frame_ms" in p
+                else f"{'':>8}"))
+        if "hierarchy" in s:
+            h = s["hierarchy"]
+            lines.append(f"hierarchy: {h['nodes']} nodes; build_hierarchy "
+                         f"{h['build_hierarchy_ms']:.0f} ms, load_or_build (warm cache) "
+                         f"{h['load_or_build_warm_ms']:.0f} ms")
+        summary = result["summary"][s["name"]]
+        ratio = summary[f"lod_{SUMMARY_COC_PX:g}px_over_pinhole_no_lod"]
+        if ratio is not None:
+            lines.append(f"LOD at {SUMMARY_COC_PX:g} px / pinhole (no LOD): {ratio:.2f}; "
+                         f"/ pinhole (LOD): "
+                         f"{summary[f'lod_{SUMMARY_COC_PX:g}px_over_pinhole_lod']:.2f}")
+    if result["psnr"]:
+        lines.append(f"\nPSNR on {result['psnr']['scene']} (dB, RGB, peak 1)")
+        lines.append(f"{'CoC px':>7} | {'LOD/no-LOD':>10} | {'LOD/accum':>9} | "
+                     f"{'no-LOD/accum':>12} | samples")
+        for r in result["psnr"]["levels"]:
+            lines.append(f"{r['coc_px']:7g} | {_db(r['lod_vs_no_lod_db']):>10} | "
+                         f"{_db(r['lod_vs_accum_db']):>9} | {_db(r['no_lod_vs_accum_db']):>12} | "
+                         f"{r['accum_samples']}")
+    lines.extend(f"note: {n}" for n in result["notes"])
+    return "\n".join(lines)
+
+
+def _cell(p: dict[str, Any]) -> str:
+    if "frame_ms" not in p:
+        return f"{'skipped':>9} {'':>8} {'':>3}"
+    mark = "*" if p["from_warmup"] else " "
+    return f"{p['frame_ms']:8.1f}{mark} {p['splats']:8d} {p['layers']:3d}"
+
+
+def plot_result(result: dict[str, Any], path: Path) -> Path:
+    """Frame time vs CoC radius (log y), one line per scene x {LOD, no LOD}; and the PSNRs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    has_psnr = bool(result["psnr"])
+    fig, axes = plt.subplots(1, 2 if has_psnr else 1, figsize=(12 if has_psnr else 7, 4.8),
+                             squeeze=False)
+    ax = axes[0, 0]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, s in enumerate(result["scenes"]):
+        for key, style, label in (("lod", "-o", "LOD"), ("no_lod", "--s", "no LOD")):
+            done = [p for p in s[key] if "frame_ms" in p]
+            if done:
+                ax.plot([p["coc_px"] for p in done], [p["frame_ms"] for p in done], style,
+                        color=colors[i % len(colors)],
+                        label=f"{s['name']} ({_count(s['surfels'])} surfels), {label}")
+    coc = result["config"]["coc_px"]
+    _coc_axis(ax, coc)
+    ax.set_yscale("log")
+    ax.set_xlabel("largest CoC radius (px)")
+    ax.set_ylabel("median frame time (ms)")
+    first = result["scenes"][0]
+    ax.set_title(f"frame time vs blur, {first['width']}x{first['height']}", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    if has_psnr:
+        ax = axes[0, 1]
+        levels = result["psnr"]["levels"]
+        for key, label in (("lod_vs_accum_db", "LOD vs accum"),
+                           ("no_lod_vs_accum_db", "no LOD vs accum"),
+                           ("lod_vs_no_lod_db", "LOD vs no LOD")):
+            # Identical images (no LOD vs the pinhole accum, which is the same view) are left out.
+            done = [r for r in levels if r[key] is not None and r[key] < IDENTICAL_DB]
+            ax.plot([r["coc_px"] for r in done], [r[key] for r in done], "-o", label=label)
+        _coc_axis(ax, coc)
+        ax.set_xlabel("largest CoC radius (px)")
+        ax.set_ylabel("PSNR (dB, RGB, peak 1)")
+        samples = max(r["accum_samples"] for r in levels)
+        ax.set_title(f"{result['psnr']['scene']} scene; accum {samples} samples", fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"dofsplat bench lod ({result['mode']}) on {result['machine']['gl_renderer']}",
+                 fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _coc_axis(ax: Any, coc: list[float]) -> None:
+    """CoC radii on a base-2 log axis that still shows 0 (the pinhole)."""
+    from matplotlib.ticker import NullLocator
+
+    ax.set_xscale("symlog", base=2, linthresh=2, linscale=0.5)
+    ax.set_xticks(coc, [f"{c:g}" for c in coc])
+    ax.xaxis.set_minor_locator(NullLocator())
+
+
+def _count(n: int) -> str:
+    return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e3 else str(n)
+
+
+def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> int:
+    """The ``dofsplat bench lod`` command."""
+    config = LodBenchConfig.quick(scan) if quick else LodBenchConfig.full(scan)
+    run(config, out)
+    return 0

@@ -1,0 +1,133 @@
+"""Surface layers: partial occlusion, no intensity leakage, transparency, overlapping depths.
+
+Each case is a purpose-built scene measured against accum (N = 128) in the band where the claim
+lives; the PSNRs of splat, postfilter and a 16-sample accum are printed (pytest -s) and the
+thresholds sit a few dB under the measured splat figures. The postfilter baseline must be
+clearly worse where it is known to fail (partial occlusion).
+"""
+
+import numpy as np
+import pytest
+
+from conftest import make_scene, psnr
+
+W, H = 120, 90
+
+
+def _card(z, x0, x1, color, color2, opacity=1.0, y=(-1.0, 1.0), spacing=0.01, scale=0.1):
+    """An axis-aligned card facing the camera, spanning [x0, x1] x y at depth z (camera at 0)."""
+    return {"shape": "plane", "size": [x1 - x0, y[1] - y[0]], "spacing": spacing,
+            "pattern": "checker", "color": color, "color2": color2, "pattern_scale": scale,
+            "rotate_deg": [90.0, 0.0, 0.0], "opacity": opacity,
+            "translate": [(x0 + x1) / 2, (y[0] + y[1]) / 2, -z]}
+
+
+def _scene(models, aperture, focus):
+    return make_scene({
+        "camera": {"position": [0, 0, 0], "look_at": [0, 0, -1], "fov_y": 40.0,
+                   "width": W, "height": H},
+        "lens": {"aperture_radius": aperture, "focus_distance": focus},
+        "model": models,
+    })
+
+
+def _renders(renderer, scene):
+    truth = renderer.render(scene, method="accum", samples=128)
+    out = {m: renderer.render(scene, method=m) for m in ("splat", "postfilter")}
+    out["accum16"] = renderer.render(scene, method="accum", samples=16)
+    return truth, out, renderer
+
+
+def _edge_px(scene, x, z):
+    return W / 2 + scene.camera.eta * x / z
+
+
+def _report(name, truth, out, mask):
+    db = {m: psnr(img, truth, mask) for m, img in out.items()}
+    print(f"{name}: " + ", ".join(f"{m} {v:.2f} dB" for m, v in db.items()))
+    return db
+
+
+def test_partial_occlusion_blurred_foreground_edge(renderer):
+    """(a) Sharp background, strongly blurred foreground edge: behind the fringe the background
+    shows through."""
+    models = [_card(1.0, -1.0, 0.0, [0.9, 0.3, 0.1], [0.9, 0.8, 0.1], y=(-0.6, 0.6)),
+              _card(3.0, -2.0, 2.0, [0.1, 0.4, 0.9], [0.9, 0.9, 0.9], y=(-1.8, 1.8), spacing=0.02,
+                    scale=0.2)]
+    scene = _scene(models, aperture=0.12, focus=3.0)
+    truth, out, r = _renders(renderer, scene)
+    coc = scene.camera.eta * 0.12 * abs(1 / 1.0 - 1 / 3.0)
+    assert coc > 8
+    edge = _edge_px(scene, 0.0, 1.0)
+    cols = np.abs(np.arange(W) + 0.5 - edge) <= coc
+    mask = np.zeros((H, W), bool)
+    mask[25:65, cols] = True
+    db = _report("(a) partial occlusion band", truth, out, mask)
+    assert db["splat"] > 30.0
+    assert db["splat"] > db["postfilter"] + 3.0
+
+
+def test_no_leakage_sharp_foreground_over_blurred_background(renderer):
+    """(b) The band just inside a sharp foreground edge keeps its colour: the blurred background
+    does not smear over it."""
+    models = [_card(1.0, -1.0, 0.0, [0.9, 0.9, 0.9], [0.6, 0.6, 0.6], y=(-0.6, 0.6), scale=0.3),
+              _card(4.0, -3.0, 3.0, [0.05, 0.05, 0.6], [0.9, 0.1, 0.1], y=(-2.5, 2.5),
+                    spacing=0.025, scale=0.25)]
+    scene = _scene(models, aperture=0.12, focus=1.0)
+    truth, out, r = _renders(renderer, scene)
+    coc = scene.camera.eta * 0.12 * abs(1 / 4.0 - 1 / 1.0)
+    edge = _edge_px(scene, 0.0, 1.0)
+    x = np.arange(W) + 0.5
+    mask = np.zeros((H, W), bool)
+    mask[25:65, (x < edge - 1.5) & (x > edge - coc)] = True
+    db = _report("(b) inside the sharp edge", truth, out, mask)
+    assert db["splat"] > 33.0
+
+
+@pytest.mark.parametrize("focus_on", ["transparent card", "wall"])
+def test_transparent_surface_in_and_out_of_focus(renderer, focus_on):
+    """(c) A 50 % transparent card in front of a textured wall."""
+    models = [_card(1.5, -0.6, 0.4, [0.9, 0.2, 0.2], [0.9, 0.9, 0.2], opacity=0.5,
+                    y=(-0.4, 0.4)),
+              _card(2.5, -2.0, 2.0, [0.1, 0.6, 0.2], [0.9, 0.9, 0.9], y=(-1.5, 1.5),
+                    spacing=0.015, scale=0.15)]
+    scene = _scene(models, aperture=0.15, focus=1.5 if focus_on == "transparent card" else 2.5)
+    truth, out, r = _renders(renderer, scene)
+    mask = np.zeros((H, W), bool)
+    mask[10:80, 10:110] = True
+    db = _report(f"(c) transparent card, focus on {focus_on}", truth, out, mask)
+    assert db["splat"] > 30.0
+    # The card really is half transparent: the wall's texture shows through it in the truth.
+    card = truth[38:52, 40:60, :3]
+    assert card.std() > 0.02
+
+
+def test_three_surfaces_overlapping_in_depth(renderer):
+    """(d) Three cards at three depths overlapping each other, the middle one in focus."""
+    models = [_card(1.0, -0.5, 0.1, [0.9, 0.2, 0.2], [0.9, 0.6, 0.2], y=(-0.3, 0.3)),
+              _card(1.6, -0.3, 0.6, [0.2, 0.8, 0.2], [0.1, 0.3, 0.1], y=(-0.5, 0.4)),
+              _card(2.4, -1.2, 1.2, [0.2, 0.3, 0.9], [0.8, 0.8, 0.9], y=(-0.9, 0.9),
+                    spacing=0.015, scale=0.2)]
+    scene = _scene(models, aperture=0.12, focus=1.6)
+    truth, out, r = _renders(renderer, scene)
+    assert renderer.stats["layers"] >= 1
+    mask = np.zeros((H, W), bool)
+    mask[15:75, 15:105] = True
+    db = _report("(d) three overlapping surfaces", truth, out, mask)
+    assert db["splat"] > 30.0
+
+
+def test_layers_only_as_needed(renderer):
+    """One layer for an opaque pinhole frame; more under blur or transparency; --layers caps."""
+    opaque = [_card(1.0, -1.0, 0.0, [0.9, 0.3, 0.1], [0.9, 0.8, 0.1]),
+              _card(3.0, -2.0, 2.0, [0.1, 0.4, 0.9], [0.9, 0.9, 0.9], spacing=0.03)]
+    renderer.render(_scene(opaque, aperture=0.0, focus=3.0))
+    assert renderer.stats["layers"] == 1
+    renderer.render(_scene(opaque, aperture=0.06, focus=3.0))
+    assert 2 <= renderer.stats["layers"] <= 4
+    see_through = [dict(opaque[0], opacity=0.5), opaque[1]]
+    renderer.render(_scene(see_through, aperture=0.0, focus=3.0))
+    assert renderer.stats["layers"] >= 2
+    from dofsplat.scene.config import apply_overrides
+    renderer.render(apply_overrides(_scene(opaque, aperture=0.06, focus=3.0), layers=1))
+    assert renderer.stats["layers"] == 1
