@@ -1,5 +1,7 @@
 """Image files: sRGB PNG, linear EXR, atomic writes."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -39,7 +41,7 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
             pass
 
         def write(self, name):
-            open(name, "wb").write(b"partial")
+            Path(name).write_bytes(b"partial")
             return False
 
         def geterror(self):

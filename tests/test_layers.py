@@ -8,7 +8,6 @@ clearly worse where it is known to fail (partial occlusion).
 
 import numpy as np
 import pytest
-
 from conftest import make_scene, psnr
 
 W, H = 120, 90
@@ -35,7 +34,7 @@ def _renders(renderer, scene):
     truth = renderer.render(scene, method="accum", samples=128)
     out = {m: renderer.render(scene, method=m) for m in ("splat", "postfilter")}
     out["accum16"] = renderer.render(scene, method="accum", samples=16)
-    return truth, out, renderer
+    return truth, out
 
 
 def _edge_px(scene, x, z):
@@ -55,7 +54,7 @@ def test_partial_occlusion_blurred_foreground_edge(renderer):
               _card(3.0, -2.0, 2.0, [0.1, 0.4, 0.9], [0.9, 0.9, 0.9], y=(-1.8, 1.8), spacing=0.02,
                     scale=0.2)]
     scene = _scene(models, aperture=0.12, focus=3.0)
-    truth, out, r = _renders(renderer, scene)
+    truth, out = _renders(renderer, scene)
     coc = scene.camera.eta * 0.12 * abs(1 / 1.0 - 1 / 3.0)
     assert coc > 8
     edge = _edge_px(scene, 0.0, 1.0)
@@ -74,7 +73,7 @@ def test_no_leakage_sharp_foreground_over_blurred_background(renderer):
               _card(4.0, -3.0, 3.0, [0.05, 0.05, 0.6], [0.9, 0.1, 0.1], y=(-2.5, 2.5),
                     spacing=0.025, scale=0.25)]
     scene = _scene(models, aperture=0.12, focus=1.0)
-    truth, out, r = _renders(renderer, scene)
+    truth, out = _renders(renderer, scene)
     coc = scene.camera.eta * 0.12 * abs(1 / 4.0 - 1 / 1.0)
     edge = _edge_px(scene, 0.0, 1.0)
     x = np.arange(W) + 0.5
@@ -92,7 +91,7 @@ def test_transparent_surface_in_and_out_of_focus(renderer, focus_on):
               _card(2.5, -2.0, 2.0, [0.1, 0.6, 0.2], [0.9, 0.9, 0.9], y=(-1.5, 1.5),
                     spacing=0.015, scale=0.15)]
     scene = _scene(models, aperture=0.15, focus=1.5 if focus_on == "transparent card" else 2.5)
-    truth, out, r = _renders(renderer, scene)
+    truth, out = _renders(renderer, scene)
     mask = np.zeros((H, W), bool)
     mask[10:80, 10:110] = True
     db = _report(f"(c) transparent card, focus on {focus_on}", truth, out, mask)
@@ -109,7 +108,7 @@ def test_three_surfaces_overlapping_in_depth(renderer):
               _card(2.4, -1.2, 1.2, [0.2, 0.3, 0.9], [0.8, 0.8, 0.9], y=(-0.9, 0.9),
                     spacing=0.015, scale=0.2)]
     scene = _scene(models, aperture=0.12, focus=1.6)
-    truth, out, r = _renders(renderer, scene)
+    truth, out = _renders(renderer, scene)
     assert renderer.stats["layers"] >= 1
     mask = np.zeros((H, W), bool)
     mask[15:75, 15:105] = True

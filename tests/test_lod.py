@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from conftest import make_scene, psnr
+
 from dofsplat import lod
 from dofsplat.frame import make_frame
 from dofsplat.reference.setup import splat_setup
@@ -123,7 +123,8 @@ def test_lod_image_matches_level_0(renderer):
 def test_pinhole_uses_level_0_where_nothing_is_blurred(renderer, floor_scene):
     pinhole = dataclasses.replace(floor_scene, lens=Lens())
     renderer.render(apply_overrides(pinhole, lod_bias=0.0))
-    assert renderer.stats["splats_per_level"][1:] == [0] * (len(renderer.stats["splats_per_level"]) - 1)
+    per_level = renderer.stats["splats_per_level"]
+    assert per_level[0] > 0 and not any(per_level[1:])
 
 
 def test_cache_reuses_and_invalidates(tmp_path, monkeypatch):
