@@ -20,7 +20,8 @@ from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
 from dofsplat.frame import Frame, make_frame
 from dofsplat.gl.passes import LayerTargets, read_texture
 from dofsplat.gl.postfilter import POSTFILTER_TILE_PX, PostfilterPass
-from dofsplat.reference import render_reference, render_view
+from dofsplat.pipeline import method_frames
+from dofsplat.reference import ReferenceView, render_reference, render_view
 from dofsplat.reference.postfilter import disc_area, postfilter_coc, postfilter_pass
 from dofsplat.scene.camera import Lens
 from dofsplat.splats import scene_splats
@@ -58,24 +59,36 @@ def _layer(depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cw, dor
 
 
+def _pinhole_view(scene) -> tuple[Frame, ReferenceView]:
+    """The reference's pinhole view of ``scene`` as method "postfilter" renders it (NumPy only:
+    the same frame as the renderer's, from the same anchor)."""
+    splat_set = scene_splats(scene)
+    frame = method_frames(scene, splat_set.anchor, "postfilter", 1)[0]
+    return frame, render_view(scene, splat_set, frame)
+
+
 @pytest.fixture(scope="module")
 def postfilter(renderer) -> PostfilterPass:
-    return PostfilterPass(renderer.ctx)
+    with renderer.ctx:
+        return PostfilterPass(renderer.ctx)
 
 
 def _gpu(renderer, postfilter, image, cw, dor, frame: Frame, lens: Lens) -> np.ndarray:
-    """The GPU pass on the given arrays (GL orientation), read back as (H, W, 4)."""
+    """The GPU pass on the given arrays (GL orientation), read back as (H, W, 4). Runs with the
+    renderer's context current, as the Renderer's own methods do (GL calls go to the current
+    context, which a Renderer call does not leave set)."""
     ctx, size = renderer.ctx, (frame.width, frame.height)
-    targets = LayerTargets(ctx, size)
-    layer = targets[0]
-    layer.color_weight.write(np.ascontiguousarray(cw, np.float32).tobytes())
-    layer.depth_opacity_range.write(np.ascontiguousarray(dor, np.float32).tobytes())
-    tex = ctx.texture(size, 4, np.ascontiguousarray(image, np.float32).tobytes(), dtype="f4")
-    try:
-        return read_texture(postfilter.run(tex, layer, frame, lens)).astype(np.float64)
-    finally:
-        tex.release()
-        targets.release()
+    with ctx:
+        targets = LayerTargets(ctx, size)
+        layer = targets[0]
+        layer.color_weight.write(np.ascontiguousarray(cw, np.float32).tobytes())
+        layer.depth_opacity_range.write(np.ascontiguousarray(dor, np.float32).tobytes())
+        tex = ctx.texture(size, 4, np.ascontiguousarray(image, np.float32).tobytes(), dtype="f4")
+        try:
+            return read_texture(postfilter.run(tex, layer, frame, lens)).astype(np.float64)
+        finally:
+            tex.release()
+            targets.release()
 
 
 def _both(renderer, postfilter, image, cw, dor, frame, lens) -> tuple[np.ndarray, np.ndarray]:
@@ -94,8 +107,7 @@ def test_pass_matches_twin_on_same_inputs(renderer, postfilter, lens_name):
     """The pass alone, fed the reference's own pinhole buffers: only rounding may differ."""
     lens = LENSES[lens_name]
     scene = _card_scene(lens)
-    frame = renderer.frames(scene, "postfilter")[0]
-    view = render_view(scene, scene_splats(scene), frame)
+    frame, view = _pinhole_view(scene)
     cw, dor = view.color_weights[0], view.depth_opacity_ranges[0]
     _, ref = _both(renderer, postfilter, view.image, cw, dor, frame, lens)
     assert np.abs(ref - view.image).max() > 0.05  # it did blur: the comparison means something
@@ -119,8 +131,7 @@ def test_constant_image_stays_constant(renderer, postfilter):
     """A weighted mean of equal values is that value, whatever the depths and weights."""
     lens = LENSES["card_focus"]
     scene = _card_scene(lens)
-    frame = renderer.frames(scene, "postfilter")[0]
-    view = render_view(scene, scene_splats(scene), frame)
+    frame, view = _pinhole_view(scene)
     image = np.broadcast_to([0.3, 0.6, 0.9, 1.0], view.image.shape)
     gpu, ref = _both(renderer, postfilter, image, view.color_weights[0],
                      view.depth_opacity_ranges[0], frame, lens)
@@ -207,8 +218,7 @@ def test_isolated_bright_pixel_keeps_its_energy(renderer, postfilter, pixel_dept
 def test_pinhole_lens_returns_input(renderer, postfilter):
     """Aperture 0: every disc is its own pixel (radius 1/2), so the image passes unchanged."""
     scene = _card_scene(Lens())
-    frame = renderer.frames(scene, "postfilter")[0]
-    view = render_view(scene, scene_splats(scene), frame)
+    frame, view = _pinhole_view(scene)
     gpu, ref = _both(renderer, postfilter, view.image, view.color_weights[0],
                      view.depth_opacity_ranges[0], frame, Lens())
     image = np.asarray(view.image, np.float32)
@@ -239,8 +249,7 @@ def test_infinite_focus_keeps_the_empty_background_sharp(renderer, postfilter):
 def test_huge_aperture_is_capped_and_finite(renderer, postfilter):
     lens = LENSES["huge_aperture"]
     scene = _card_scene(lens, 32, 24)
-    frame = renderer.frames(scene, "postfilter")[0]
-    view = render_view(scene, scene_splats(scene), frame)
+    frame, view = _pinhole_view(scene)
     cw, dor = view.color_weights[0], view.depth_opacity_ranges[0]
     _, radius = postfilter_coc(cw, dor, frame, lens)
     assert radius.max() == POSTFILTER_MAX_RADIUS_PX

@@ -105,7 +105,7 @@ class LodBenchConfig:
 
     @classmethod
     def full(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
-        return cls("full", FULL_COC_PX, 160, 120, repeats=5, point_budget_s=8.0,
+        return cls("full", FULL_COC_PX, 160, 120, repeats=3, point_budget_s=6.0,
                    frame_cap_s=60.0, psnr_frame_cap_s=240.0, accum_samples=256,
                    dense_surfels=DENSE_SURFELS, scan=scan)
 
@@ -141,7 +141,9 @@ def dense_scene(min_surfels: int, width: int, height: int,
     start = time.perf_counter()
     data = tomllib.loads(DEFAULT_SCENE_PATH.read_text())
     base = default_surfels or load_scene(DEFAULT_SCENE_PATH).surfel_count
-    factor = math.sqrt(base / min_surfels)  # counts go as 1 / spacing^2 (> 1: sparser)
+    # Counts go about as 1 / spacing^2 (a factor > 1 makes it sparser); aim 2 % past the target,
+    # since the grids' rounding makes the first guess fall short about as often as not.
+    factor = 0.98 * math.sqrt(base / min_surfels)
     for _ in range(20):
         scaled = copy.deepcopy(data)
         for model in scaled.get("model", []):
@@ -286,8 +288,9 @@ def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
     rows = []
     for coc in config.coc_px:
         aperture = aperture_for_coc(bench.scene, coc)
+        # accum draws level 0 (lod=False keeps the no-LOD series' upload: no re-upload)
         scene = apply_overrides(bench.scene, aperture_radius=aperture, method="accum",
-                                samples=config.accum_samples)
+                                samples=config.accum_samples, lod=False)
         reference, ms = timed(lambda s=scene: renderer.render(s))
         with_lod, level0 = lod_images.get(coc), level0_images.get(coc)
         row = {

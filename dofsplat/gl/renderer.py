@@ -44,13 +44,15 @@ class ViewLayers:
 
 
 def _on_own_context(method):
-    """Run a Renderer method with its context current: a process may hold several contexts
-    (a second Renderer, the viewer's window), and GL calls go to whichever one is current."""
+    """Make the Renderer's context current before a method runs: a process may hold several
+    contexts (a second Renderer, the viewer's window), and GL calls go to whichever one is
+    current. It stays current afterwards (like a freshly created context), so that code using
+    ``renderer.ctx`` directly keeps working."""
 
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
-        with self.ctx:
-            return method(self, *args, **kwargs)
+        self.ctx.__enter__()
+        return method(self, *args, **kwargs)
 
     return wrapper
 
@@ -144,6 +146,7 @@ class Renderer:
             self._setup_pass = SetupPass(self.ctx)
         return self._setup_pass.run(self._geometry, frame, splat_set.ranges)
 
+    @_on_own_context
     def frames(self, scene: Scene, method: str | None = None, samples: int | None = None):
         splat_set = self._upload(scene)
         return method_frames(
