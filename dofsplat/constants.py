@@ -39,6 +39,8 @@ RANGE_COC_FACTOR = 2.0
 # --- Layers and resolve ----------------------------------------------------------------------
 #: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
 MAX_LAYERS = 8
+#: Layers accumulated by one draw (two colour targets each; GL 4.3 guarantees 8 draw buffers).
+LAYERS_PER_PASS = 4
 #: Layers used when the scene needs more than one (lens blur or transparency).
 DEFAULT_LAYER_CAP = 4
 #: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).

@@ -1,20 +1,33 @@
-// Accumulation pass of one layer (NumPy twin: dofsplat.reference.passes.accumulation_pass):
-// fragments whose near end (depth - range) passes the layer's visibility bound (depth test LEQUAL,
-// no depth writes) add (rho c, rho) and (rho depth, rho opacity, rho range) with additive blending.
+// Accumulation pass (NumPy twin: dofsplat.reference.passes.accumulation_pass, per layer): once
+// the visibility passes have bounded a group of up to LAYERS_PER_PASS layers, one draw assigns
+// each fragment to the first layer whose bound its near end (depth - range) does not pass, and
+// adds (rho c, rho) and (rho depth, rho opacity, rho range) to that layer's pair of targets with
+// additive blending (zero to the others). One pass per group instead of one per layer: each
+// fragment is rasterised and shaded once.
 #include "common.glsl"
 #include "splat_fragment.glsl"
 
-layout(location = 0) out vec4 out_color_weight;
-layout(location = 1) out vec4 out_depth_opacity_range;
+uniform sampler2D layer_bound[LAYERS_PER_PASS];  // the visibility bounds of this group's layers
+
+layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 
 void main() {
     float r2 = splat_radius2();
     if (!inside_cutoff(r2)) discard;
-    float rho = fs_amplitude * exp(-0.5 * r2);
     float depth = fragment_view_depth();
     float near_end = (depth - fs_depth_range) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
-    gl_FragDepth = near_end;
-    out_color_weight = vec4(rho * fs_color, rho);
-    out_depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, 0.0);
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    int layer = -1;
+    for (int i = LAYERS_PER_PASS - 1; i >= 0; --i) {
+        if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
+    }
+    if (layer < 0) discard;  // behind the last layer peeled
+    float rho = fs_amplitude * exp(-0.5 * r2);
+    vec4 color_weight = vec4(rho * fs_color, rho);
+    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, 0.0);
+    for (int i = 0; i < LAYERS_PER_PASS; ++i) {
+        out_layers[2 * i] = i == layer ? color_weight : vec4(0.0);
+        out_layers[2 * i + 1] = i == layer ? depth_opacity_range : vec4(0.0);
+    }
 }

@@ -143,15 +143,16 @@ class LayerTarget:
     color_weight: moderngl.Texture  # (sum rho c, sum rho)
     depth_opacity_range: moderngl.Texture  # (sum rho z, sum rho opacity, sum rho range, 0)
     visibility_fbo: moderngl.Framebuffer
-    accumulation_fbo: moderngl.Framebuffer
 
 
 class LayerTargets:
-    """Render targets of up to MAX_LAYERS layers at one resolution, made on first use."""
+    """Render targets of up to MAX_LAYERS layers at one resolution, made on first use, and the
+    framebuffers that accumulate a group of consecutive layers at once."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int]) -> None:
         self.ctx, self.size = ctx, size
         self.layers: list[LayerTarget] = []
+        self._groups: dict[tuple[int, int], moderngl.Framebuffer] = {}
 
     def __getitem__(self, i: int) -> LayerTarget:
         while len(self.layers) <= i:
@@ -161,72 +162,91 @@ class LayerTargets:
     def _make(self) -> LayerTarget:
         ctx, size = self.ctx, self.size
         depth = ctx.depth_texture(size)
-        depth.compare_func = ""  # sampled as plain floats by the next layer's peel test
+        depth.compare_func = ""  # sampled as plain floats by the later passes
         cw = ctx.texture(size, 4, dtype="f4")
         dor = ctx.texture(size, 4, dtype="f4")
         for tex in (depth, cw, dor):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        accumulation = ctx.framebuffer([cw, dor], depth)
-        accumulation.depth_mask = False  # tests against the visibility bound, never writes it
-        return LayerTarget(depth, cw, dor, ctx.framebuffer(depth_attachment=depth), accumulation)
+        return LayerTarget(depth, cw, dor, ctx.framebuffer(depth_attachment=depth))
+
+    def accumulation_fbo(self, first: int, count: int) -> moderngl.Framebuffer:
+        """Colour attachments (cw, dor) of layers first .. first + count - 1, no depth."""
+        key = (first, count)
+        if key not in self._groups:
+            layers = [self[i] for i in range(first, first + count)]
+            attachments = [t for layer in layers for t in (layer.color_weight,
+                                                           layer.depth_opacity_range)]
+            self._groups[key] = self.ctx.framebuffer(attachments)
+        return self._groups[key]
 
     def release(self) -> None:
+        for fbo in self._groups.values():
+            fbo.release()
         for layer in self.layers:
-            for obj in (layer.visibility_fbo, layer.accumulation_fbo, layer.depth,
-                        layer.color_weight, layer.depth_opacity_range):
+            for obj in (layer.visibility_fbo, layer.depth, layer.color_weight,
+                        layer.depth_opacity_range):
                 obj.release()
-        self.layers = []
+        self.layers, self._groups = [], {}
 
 
 class LayerPasses:
-    """Visibility and accumulation of one layer; the ``PEEL`` variants of the programs discard
-    what the previous layer took."""
+    """The visibility pass of one layer and the accumulation pass of a group of layers; the
+    ``PEEL`` variants discard what the layer before them took."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
         self.query = ctx.query(samples=True)
-        self.programs = {}
-        for name, fragment in (("visibility", "visibility.frag"),
-                               ("accumulation", "accumulate.frag")):
-            for peel in (False, True):
-                self.programs[name, peel] = load_program(
-                    ctx, vertex="splat.vert", geometry="splat.geom", fragment=fragment,
-                    defines={"PEEL": 1} if peel else {},
-                )
+        self.programs: dict[tuple, moderngl.Program] = {}
 
-    def _bind_previous(self, program, previous: LayerTarget | None) -> None:
-        if previous is not None:
-            previous.depth.use(location=0)
-            set_uniforms(program, {"previous_layer_depth": 0})
+    def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0) -> moderngl.Program:
+        key = (fragment, peel, layers_per_pass)
+        if key not in self.programs:
+            defines = {"PEEL": 1} if peel else {}
+            if layers_per_pass:
+                defines["LAYERS_PER_PASS"] = layers_per_pass
+            self.programs[key] = load_program(
+                self.ctx, vertex="splat.vert", geometry="splat.geom", fragment=fragment,
+                defines=defines,
+            )
+        return self.programs[key]
 
     def visibility(self, target: LayerTarget, previous: LayerTarget | None,
                    geometry: SplatGeometry, frame_values: dict, ranges,
                    bound_by_discs_only: bool) -> int:
         """Writes the layer's bound; returns the number of samples that passed (0: empty)."""
         ctx = self.ctx
-        program = self.programs["visibility", previous is not None]
+        program = self._program("visibility.frag", previous is not None)
         target.visibility_fbo.use()
         target.visibility_fbo.clear(depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.BLEND)
         ctx.depth_func = "<"
-        self._bind_previous(program, previous)
-        set_uniforms(program, {"bound_by_discs_only": bound_by_discs_only})
+        if previous is not None:
+            previous.depth.use(location=0)
+        set_uniforms(program, {"previous_layer_depth": 0,
+                               "bound_by_discs_only": bound_by_discs_only})
         with self.query:
             draw_splats(program, geometry, frame_values, ranges)
         return self.query.samples
 
-    def accumulation(self, target: LayerTarget, previous: LayerTarget | None,
+    def accumulation(self, targets: LayerTargets, first: int, count: int,
                      geometry: SplatGeometry, frame_values: dict, ranges) -> None:
+        """Accumulate layers first .. first + count - 1 (bounded already) in one draw."""
         ctx = self.ctx
-        program = self.programs["accumulation", previous is not None]
-        target.accumulation_fbo.use()
-        target.accumulation_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        ctx.depth_func = "<="
+        program = self._program("accumulate.frag", first > 0, count)
+        fbo = targets.accumulation_fbo(first, count)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        self._bind_previous(program, previous)
+        for i in range(count):
+            targets[first + i].depth.use(location=i)
+        if first > 0:
+            targets[first - 1].depth.use(location=count)
+        set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32),
+                               "previous_layer_depth": count})
         draw_splats(program, geometry, frame_values, ranges)
         ctx.disable(moderngl.BLEND)
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.frame import Frame
 from dofsplat.gl.context import create_headless_context, gl_renderer
 from dofsplat.gl.passes import (
@@ -113,16 +114,18 @@ class Renderer:
         budget = layer_budget(scene, frame)
         used: list[LayerTarget] = []
         previous = None
-        for i in range(budget):
+        for i in range(budget):  # bound the layers front to back until one is empty ...
             target = targets[i]
             passed = self.layer_passes.visibility(
                 target, previous, self._geometry, values, ranges, budget == 1
             )
             if passed == 0:
                 break
-            self.layer_passes.accumulation(target, previous, self._geometry, values, ranges)
             used.append(target)
             previous = target
+        for first in range(0, len(used), LAYERS_PER_PASS):  # ... then accumulate them
+            count = min(LAYERS_PER_PASS, len(used) - first)
+            self.layer_passes.accumulation(targets, first, count, self._geometry, values, ranges)
         image = self.resolve_pass.run(used, size, scene.render.background, budget == 1)
         if keep is not None:
             keep.layer_depths = [read_texture(t.depth) for t in used]
