@@ -35,6 +35,13 @@ RANGE_TAN_FACTOR = 1.5
 RANGE_MIN_RADII = 1.0
 RANGE_MAX_RADII = 8.0
 RANGE_COC_FACTOR = 2.0
+#: The "radius" in the range above is the splat's extent: its disc radius plus this many
+#: prefilter sigmas in scene units (fringe fragments take the centre depth, which on a tilted
+#: surface is off by the fringe's width times tan theta, so without it a sphere seen at a
+#: distance splits into see-through layers). Default scene, 200x150, vs accum 128:
+#: 0 -> 32.2 dB, 1.5 -> 32.6 dB, 3 -> 32.1 dB; a 4-layer pinhole view vs the 1-layer one:
+#: 28.7 dB -> 31.5 dB.
+RANGE_FRINGE_SIGMAS = 1.5
 
 # --- Layers and resolve ----------------------------------------------------------------------
 #: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
@@ -92,6 +99,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "RANGE_MIN_RADII": RANGE_MIN_RADII,
     "RANGE_MAX_RADII": RANGE_MAX_RADII,
     "RANGE_COC_FACTOR": RANGE_COC_FACTOR,
+    "RANGE_FRINGE_SIGMAS": RANGE_FRINGE_SIGMAS,
     "MAX_LAYERS": MAX_LAYERS,
     "EMPTY_COVERAGE": EMPTY_COVERAGE,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,

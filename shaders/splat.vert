@@ -109,11 +109,14 @@ void main() {
 
     // Same-surface depth range: the depth a splat spans at its viewing angle, plus the CoC in
     // scene units (a blurred splat must not split from its neighbours into another layer).
-    float radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
+    // The extent is the disc plus the prefilter's fringe in scene units: fringe fragments take the
+    // centre depth, which on a tilted surface is off by the fringe's width times tan(theta).
+    float extent = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS
+                 + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
     float cos_theta = max(facing, 1e-6);
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
-    vs_depth_range = clamp(RANGE_TAN_FACTOR * radius * tan_theta,
-                           RANGE_MIN_RADII * radius, RANGE_MAX_RADII * radius)
+    vs_depth_range = clamp(RANGE_TAN_FACTOR * extent * tan_theta,
+                           RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent)
                    + RANGE_COC_FACTOR * coc_px * zc / eta;
 
     vs_color = shade(normal, to_eye);

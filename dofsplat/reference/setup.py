@@ -11,6 +11,7 @@ from dofsplat.constants import (
     KERNEL_TRUNCATED_MASS,
     MAX_BOUND_VIEWPORTS,
     RANGE_COC_FACTOR,
+    RANGE_FRINGE_SIGMAS,
     RANGE_MAX_RADII,
     RANGE_MIN_RADII,
     RANGE_TAN_FACTOR,
@@ -149,12 +150,14 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     )
     visible &= np.all(np.abs(center - 0.5 * viewport) < 0.5 * viewport + half, axis=1)
 
-    radius = np.maximum(np.linalg.norm(axis_u, axis=1), np.linalg.norm(axis_v, axis=1))
-    radius /= SIGMA_PER_RADIUS
+    extent = np.maximum(np.linalg.norm(axis_u, axis=1), np.linalg.norm(axis_v, axis=1))
+    extent = extent / SIGMA_PER_RADIUS + (
+        RANGE_FRINGE_SIGMAS * np.sqrt(frame.prefilter_variance) * zc / frame.eta
+    )
     cos_theta = np.maximum(facing, 1e-6)
     tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
     depth_range = np.clip(
-        RANGE_TAN_FACTOR * radius * tan_theta, RANGE_MIN_RADII * radius, RANGE_MAX_RADII * radius
+        RANGE_TAN_FACTOR * extent * tan_theta, RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent
     ) + RANGE_COC_FACTOR * coc_px * zc / frame.eta
 
     return ScreenSplats(
