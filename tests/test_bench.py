@@ -77,6 +77,7 @@ def test_bench_lod_tiny_run_writes_json_and_chart(renderer, tmp_path, monkeypatc
     assert levels[0]["no_lod_vs_accum_db"] == 200.0  # pinhole: accum is the level-0 view
     summary = data["summary"]["default"]
     assert summary["no_lod_over_lod_by_coc"]["8"] > 0 and summary["pinhole_lod_ms"] > 0
+    assert summary["lod_slowest_coc_px"] in (0.0, 8.0)
     if plot:
         assert (tmp_path / "out" / "lod-test.png").stat().st_size > 10_000
-    assert "default: 178178 surfels" in capsys.readouterr().out
+    assert f"default: {default['surfels']} surfels" in capsys.readouterr().out

@@ -12,6 +12,7 @@ import math
 import os
 import platform
 import statistics
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -45,8 +46,24 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
+def source_version() -> dict[str, Any] | None:
+    """The git commit of the dofsplat checkout that ran, and whether its tree had changes
+    (None outside a git checkout, e.g. an installed wheel)."""
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        def git(*args: str) -> str:
+            return subprocess.run(["git", "-C", str(repo), *args], capture_output=True,
+                                  text=True, timeout=10, check=True).stdout.strip()
+
+        return {"commit": git("rev-parse", "HEAD"),
+                "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def machine_info(gl_renderer: str) -> dict[str, Any]:
-    """Where a benchmark ran: GL renderer string, CPU, cores, library versions, date (UTC)."""
+    """Where a benchmark ran: GL renderer string, CPU, cores, library versions, date (UTC),
+    and the source version."""
     import moderngl
 
     return {
@@ -59,7 +76,18 @@ def machine_info(gl_renderer: str) -> dict[str, Any]:
         "numpy": np.__version__,
         "moderngl": moderngl.__version__,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "source": source_version(),
+        # Other processes share the CPU with a software rasteriser: timings under load are noisy.
+        "load_average": load_average(),
     }
+
+
+def load_average() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (None where the OS has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
 
 
 def require_matplotlib() -> None:
@@ -188,6 +216,7 @@ def write_json(path: Path, data: dict[str, Any]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from other users
         with os.fdopen(fd, "w") as f:
             json.dump(_plain(data), f, indent=2, allow_nan=False)
             f.write("\n")

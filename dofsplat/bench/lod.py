@@ -37,6 +37,7 @@ from dofsplat.bench.common import (
     FrameTiming,
     aperture_for_coc,
     coc_per_aperture,
+    load_average,
     log,
     machine_info,
     psnr,
@@ -106,7 +107,7 @@ class LodBenchConfig:
     @classmethod
     def full(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
         return cls("full", FULL_COC_PX, 160, 120, repeats=3, point_budget_s=6.0,
-                   frame_cap_s=60.0, psnr_frame_cap_s=240.0, accum_samples=256,
+                   frame_cap_s=120.0, psnr_frame_cap_s=240.0, accum_samples=256,
                    dense_surfels=DENSE_SURFELS, scan=scan)
 
 
@@ -320,13 +321,16 @@ def _frame_ms(points: list[dict[str, Any]], coc: float) -> float | None:
 
 
 def summarise(result: dict[str, Any]) -> dict[str, Any]:
-    """Per scene: pinhole frame times, the LOD frame at ``SUMMARY_COC_PX`` over the pinhole
-    frame (no LOD and LOD), and the no-LOD / LOD speed-up at every radius both measured."""
+    """Per scene: pinhole frame times, the LOD frame at ``SUMMARY_COC_PX`` and the slowest LOD
+    frame over the pinhole frame (no LOD and LOD), and the no-LOD / LOD speed-up at every
+    radius both measured."""
     out = {}
     for s in result["scenes"]:
         with_lod, level0 = s["lod"], s["no_lod"]
         pin_lod, pin_level0 = _frame_ms(with_lod, 0.0), _frame_ms(level0, 0.0)
         at = _frame_ms(with_lod, SUMMARY_COC_PX)
+        worst = max((p for p in with_lod if "frame_ms" in p), key=lambda p: p["frame_ms"],
+                    default=None)
         speedup = {}
         for p in with_lod:
             other = _frame_ms(level0, p["coc_px"])
@@ -337,6 +341,9 @@ def summarise(result: dict[str, Any]) -> dict[str, Any]:
             f"lod_{SUMMARY_COC_PX:g}px_ms": at,
             f"lod_{SUMMARY_COC_PX:g}px_over_pinhole_no_lod": _ratio(at, pin_level0),
             f"lod_{SUMMARY_COC_PX:g}px_over_pinhole_lod": _ratio(at, pin_lod),
+            "lod_slowest_ms": worst["frame_ms"] if worst else None,
+            "lod_slowest_coc_px": worst["coc_px"] if worst else None,
+            "lod_slowest_over_pinhole_lod": _ratio(worst["frame_ms"], pin_lod) if worst else None,
             "no_lod_over_lod_by_coc": speedup,
         }
     return out
@@ -344,6 +351,23 @@ def summarise(result: dict[str, Any]) -> dict[str, Any]:
 
 def _ratio(a: float | None, b: float | None) -> float | None:
     return None if a is None or b is None or b == 0 else a / b
+
+
+#: What the numbers mean, stored with them.
+METHOD = {
+    "aperture": "a = R / (eta * max |1/z - 1/P|) over the surfel centres in the view frustum, "
+                "focus distance kept; R = 0: pinhole",
+    "frame_ms": "median of up to `repeats` frames after one warm-up, each Renderer.render to "
+                "ctx.finish() (LOD selection, draw, resolve, read-back); frames are timed while "
+                "they fit in `point_budget_s`; from_warmup: one frame, the warm-up itself",
+    "skipped": "no-LOD points whose frame, extrapolated from the series' last measured point "
+               "by the cost model (5 if blurred else 1) * (1 + (R / 8 px)^2), exceeds "
+               "`frame_cap_s` (`psnr_frame_cap_s` on the PSNR scene)",
+    "psnr": "dB over RGB, peak 1, linear values; 200 = identical images; accum = the mean of "
+            "`accum_samples` sheared pinhole lens-sample views of level 0 (the ground truth)",
+    "hierarchy": "build_hierarchy and load_or_build (warm cache) on every model of the dense "
+                 "scene, summed",
+}
 
 
 # --- the run -----------------------------------------------------------------------------------
@@ -376,7 +400,8 @@ def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
     scenes = make_scenes(config, notes)
     result: dict[str, Any] = {
         "benchmark": "lod", "mode": config.mode, "machine": machine_info(renderer.gl_renderer),
-        "config": dataclasses.asdict(config), "scenes": [], "psnr": None, "notes": notes,
+        "config": dataclasses.asdict(config), "method": METHOD, "scenes": [], "psnr": None,
+        "notes": notes,
     }
     for bench in scenes:
         log(f"{bench.name}: {bench.scene.surfel_count} surfels ({bench.description}), "
@@ -402,6 +427,7 @@ def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
         renderer.release()  # drop this scene's splats before the next one is uploaded
     result["summary"] = summarise(result)
     result["wall_s"] = time.perf_counter() - start
+    result["load_average_end"] = load_average()
     stem = "lod" if config.mode == "full" else f"lod-{config.mode}"
     json_path = write_json(out_dir / f"{stem}.json", result)
     log(report(result))
@@ -416,8 +442,10 @@ def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
 
 def report(result: dict[str, Any]) -> str:
     """The result as plain-text tables."""
-    lines = [f"\nGL renderer: {result['machine']['gl_renderer']}; CPU: {result['machine']['cpu']} "
-             f"x {result['machine']['cores']}"]
+    machine = result["machine"]
+    lines = [f"\nGL renderer: {machine['gl_renderer']}; CPU: {machine['cpu']} x "
+             f"{machine['cores']}; load average {machine.get('load_average')} at the start, "
+             f"{result.get('load_average_end')} at the end"]
     for s in result["scenes"]:
         lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}")
         lines.append(f"{'CoC px':>7} | {'LOD ms':>9} {'splats':>8} {'lay':>3} | "
@@ -447,6 +475,7 @@ def report(result: dict[str, Any]) -> str:
             lines.append(f"{r['coc_px']:7g} | {_db(r['lod_vs_no_lod_db']):>10} | "
                          f"{_db(r['lod_vs_accum_db']):>9} | {_db(r['no_lod_vs_accum_db']):>12} | "
                          f"{r['accum_samples']}")
+    lines.append("* timed by one frame, the warm-up (slower than the point's time budget)")
     lines.extend(f"note: {n}" for n in result["notes"])
     return "\n".join(lines)
 
