@@ -74,6 +74,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from dofsplat.viewer.app import run_viewer  # glfw, PyOpenGL, imgui-bundle: only here
+
+    return run_viewer(args)
+
+
 def write_json_atomic(path: Path, data: dict) -> None:
     if not path.parent.is_dir() and str(path.parent):
         raise DofsplatError(f"{path}: folder {path.parent} does not exist")
@@ -102,8 +108,27 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--stats", help="write frame statistics to this JSON file")
     render.set_defaults(run=cmd_render)
 
-    from dofsplat.bench import register as register_benchmarks  # argparse only: no matplotlib
+    view = commands.add_parser(
+        "view", help="open the interactive viewer (a window: needs a display)",
+        description="Interactive viewer: lens and render sliders, orbit camera, click to "
+                    "focus. Needs a display (under Xvfb: xvfb-run -a dofsplat view).")
+    add_scene_overrides(view)
+    view.add_argument("--frames", type=int,
+                      help="render N frames in the window, then exit (non-interactive)")
+    view.add_argument("--screenshot",
+                      help="with --frames: save the window (panel included) as PNG or EXR")
+    view.add_argument("--no-vsync", action="store_true", help="start with vsync off")
+    view.add_argument("--save-prefix", default="dofsplat-view",
+                      help="files the keys save: PREFIX-NNN.png/.exr/.toml "
+                           "(default: dofsplat-view)")
+    view.set_defaults(run=cmd_view)
 
+    from dofsplat.batch import register as register_batch  # argparse only: no tqdm, no GL
+    from dofsplat.bench import register as register_benchmarks  # argparse only: no matplotlib
+    from dofsplat.io.convert import register as register_convert  # argparse only: no trimesh
+
+    register_convert(commands)
+    register_batch(commands)
     register_benchmarks(commands)
     return parser
 
