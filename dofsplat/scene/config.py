@@ -23,11 +23,11 @@ import numpy as np
 
 from dofsplat.constants import MAX_LAYERS
 from dofsplat.errors import DofsplatError, input_error
+from dofsplat.io import MAX_MESH_SAMPLES, MESH_SAMPLINGS, read_model
 from dofsplat.scene import METHODS, SHADINGS, Light, Model, RenderSettings, Scene
 from dofsplat.scene import shapes as shapes_mod
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
-from dofsplat.surfels.ply import read_surfel_ply
 
 #: Largest image side accepted (keeps a typo from asking for a gigantic framebuffer).
 MAX_IMAGE_SIZE = 16384
@@ -272,8 +272,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "model": {
         "name": Key(None, String(), "label in logs and errors", "file stem or shape name"),
-        "file": Key(None, String(), "surfel PLY, relative to the scene file (or give shape)",
-                    "none"),
+        "file": Key(None, String(), "model file (surfel PLY, mesh, PCD point cloud; see "
+                    "dofsplat.io), relative to the scene file (or give shape)", "none"),
         "shape": Key(None, Choice(tuple(shapes_mod.SHAPES)), "procedural shape (or give file)",
                      "none"),
         "translate": Key((0.0, 0.0, 0.0), Vector(), "translation, applied last"),
@@ -303,6 +303,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "pattern_scale": Key(None, _POS, "checker cell: scene units (plane, box), "
                              "radians (sphere)", "largest extent / 8; sphere pi/8"),
         "seed": Key(0, Number(integer=True, ge=0), "seed of the shape's sampling jitter"),
+        # Mesh-file keys (only with a mesh `file`: OBJ, STL, OFF, glTF, PLY with faces):
+        "mesh_samples": Key(None, Number(integer=True, ge=1, le=MAX_MESH_SAMPLES),
+                            "surfels sampled from a mesh file *(mesh file only)*",
+                            "its vertex count, at least 20000"),
+        "mesh_sampling": Key("area", Choice(MESH_SAMPLINGS),
+                             "area: even area-uniform samples; vertices: one per vertex "
+                             "*(mesh file only)*"),
     },
 }
 
@@ -313,7 +320,7 @@ SECTION_DOCS = {
     "lens": "thin lens; absent: pinhole",
     "render": "render settings",
     "light": "array of tables `[[light]]`, used by phong shading",
-    "model": "array of tables `[[model]]`: a surfel PLY file or a procedural shape",
+    "model": "array of tables `[[model]]`: a model file or a procedural shape",
 }
 #: Model keys that only make sense for a procedural shape, with the shapes that take them.
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
@@ -326,6 +333,8 @@ SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "seed": tuple(shapes_mod.SHAPES),
 }
 SIZE_LENGTHS = {"plane": 2, "box": 3}
+#: Model keys that only make sense for a mesh file (see dofsplat.io).
+MESH_FILE_KEYS = ("mesh_samples", "mesh_sampling")
 
 # --- loading ------------------------------------------------------------------------------------
 
@@ -459,17 +468,22 @@ def _model(ctx: _Context, table: dict, index: int) -> Model:
     prefix = f"model[{index}]"
     v = _values(ctx, table, "model", prefix)
     if ("file" in table) == ("shape" in table):
-        raise ctx.error(prefix, "needs exactly one of 'file' (a surfel PLY) or 'shape' "
+        raise ctx.error(prefix, "needs exactly one of 'file' (a model file) or 'shape' "
                         f"({', '.join(show(s) for s in shapes_mod.SHAPES)})")
     if "file" in table:
         for key in SHAPE_KEYS:
             if key in table:
                 raise ctx.error(f"{prefix}.{key}", "is only valid with 'shape', not 'file'")
-        surfels = _read_model_file(ctx, v["file"], prefix)
+        mesh_options = {key.removeprefix("mesh_"): v[key] for key in MESH_FILE_KEYS
+                        if key in table}
+        surfels = _read_model_file(ctx, v["file"], prefix, mesh_options)
         if v["color"] is not None:
             surfels.color[:] = np.asarray(v["color"], np.float32)
         name = v["name"] or Path(v["file"]).stem
     else:
+        for key in MESH_FILE_KEYS:
+            if key in table:
+                raise ctx.error(f"{prefix}.{key}", "is only valid with a mesh 'file'")
         surfels = _build_shape(ctx, v, table, prefix)
         name = v["name"] or v["shape"]
     surfels = transform_surfels(surfels, v["translate"], v["rotate_deg"], v["scale"])
@@ -477,12 +491,14 @@ def _model(ctx: _Context, table: dict, index: int) -> Model:
                  specular=v["specular"], shininess=v["shininess"])
 
 
-def _read_model_file(ctx: _Context, file: str, prefix: str) -> Surfels:
+def _read_model_file(ctx: _Context, file: str, prefix: str, mesh_options: dict) -> Surfels:
+    """The surfels of a model file, read by its kind (dofsplat.io.read_model: surfel PLY,
+    PCD point cloud, or a mesh sampled into surfels as ``mesh_options`` say)."""
     path = ctx.base_dir / file
     if not path.is_file():
         raise input_error(ctx.source, f"'{prefix}.file': model file not found: {path}")
     try:
-        return read_surfel_ply(path, compute_area=True)
+        return read_model(path, compute_area=True, **mesh_options)
     except DofsplatError as err:
         raise DofsplatError(f"{ctx.source}: {prefix}: {err}") from None
 

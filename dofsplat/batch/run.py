@@ -1,0 +1,338 @@
+"""Running a batch: every frame's parameters checked first, then the frames still to do rendered
+in this process (``jobs=1``) or by ``jobs`` worker processes (spawned, each with its own
+headless Renderer and its own copy of the scene), with a tqdm progress bar.
+
+Resumable: each image is written atomically (temporary file, then rename, by
+``dofsplat.image_io.write_image``) and the manifest is rewritten atomically after every finished
+frame, so a run killed at any moment loses at most the frames in flight. A frame counts as
+finished when its image exists and the manifest holds an entry for it with the same inputs
+(scene file, settings and the frame's own parameters, hashed); those are skipped, the rest are
+rendered. A worker whose parent process is gone exits at once.
+
+A frame that fails is recorded in the manifest with its one-line error; the others go on and
+are kept, and the run ends with an error naming the failed frames.
+"""
+
+import dataclasses
+import json
+import multiprocessing
+import os
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dofsplat.batch.spec import (
+    BatchSpec,
+    apply_frame,
+    check_output,
+    default_manifest,
+    frame_digest,
+    frame_params,
+    load_spec,
+    scene_without_models,
+)
+from dofsplat.errors import DofsplatError
+
+#: How often (s) a worker checks that the process that started it is still there.
+PARENT_POLL_S = 0.5
+
+
+@dataclass(frozen=True)
+class FrameTask:
+    frame: int
+    params: dict
+    path: str
+    digest: str
+
+
+# --- one frame ---------------------------------------------------------------------------------
+
+
+def _one_line(err: BaseException) -> str:
+    text = str(err) if isinstance(err, DofsplatError) else f"{type(err).__name__}: {err}"
+    return " ".join(text.split())
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    return value
+
+
+class FrameRenderer:
+    """A spec's scene, loaded once, and a Renderer: renders and writes one frame at a time."""
+
+    def __init__(self, spec: BatchSpec) -> None:
+        from dofsplat.gl.renderer import Renderer
+        from dofsplat.scene.config import load_scene
+
+        self.spec = spec
+        self.scene = load_scene(self.spec.scene_path)
+        self.renderer = Renderer()
+
+    def render(self, task: FrameTask) -> dict[str, Any]:
+        from dofsplat.image_io import write_image
+
+        start = time.perf_counter()
+        scene = apply_frame(self.scene, self.spec, task.params, task.frame)
+        image = self.renderer.render(scene)
+        write_image(task.path, image)
+        return {"frame": task.frame, "stats": _jsonable(dict(self.renderer.stats)),
+                "seconds": time.perf_counter() - start, "pid": os.getpid()}
+
+
+def _attempt(get_renderer, task: FrameTask) -> dict[str, Any]:
+    """Render one frame; every failure becomes a result with a one-line ``error``."""
+    try:
+        renderer = get_renderer()
+    except Exception as err:
+        return {"frame": task.frame, "error": _one_line(err), "stage": "load"}
+    try:
+        return renderer.render(task)
+    except Exception as err:
+        return {"frame": task.frame, "error": _one_line(err), "stage": "render"}
+
+
+# --- worker processes --------------------------------------------------------------------------
+
+_worker_state: dict[str, Any] = {}
+
+
+def _worker_init(parent_pid: int, spec: BatchSpec, lp_threads: int | None) -> None:
+    """Runs first in each worker: share the cores between the workers' software rasterisers
+    (Mesa llvmpipe reads LP_NUM_THREADS), and exit as soon as the parent is gone (killed): an
+    orphan must not go on rendering, or hang on a queue nobody writes to."""
+    if lp_threads and "LP_NUM_THREADS" not in os.environ:
+        os.environ["LP_NUM_THREADS"] = str(lp_threads)
+    _worker_state["spec"] = spec
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(3)
+
+    threading.Thread(target=watch, daemon=True, name="dofsplat-parent-watch").start()
+
+
+def _worker_renderer() -> FrameRenderer:
+    if "renderer" not in _worker_state:
+        _worker_state["renderer"] = FrameRenderer(_worker_state["spec"])
+    return _worker_state["renderer"]
+
+
+def _worker_frame(task: FrameTask) -> dict[str, Any]:
+    return _attempt(_worker_renderer, task)
+
+
+# --- manifest ----------------------------------------------------------------------------------
+
+
+def read_manifest(path: Path) -> dict[int, dict]:
+    """The frame entries of an existing manifest (frame -> entry); none if absent or unreadable
+    (then every frame whose entry is missing is rendered again)."""
+    try:
+        data = json.loads(path.read_text())
+        return {int(e["frame"]): e for e in data.get("frames", []) if "frame" in e}
+    except (OSError, ValueError, TypeError, AttributeError, KeyError):
+        return {}
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    from dofsplat.cli import write_json_atomic
+
+    write_json_atomic(path, data)
+
+
+def _manifest(spec: BatchSpec, entries: dict[int, dict], failed: dict[int, str]) -> dict:
+    done = [e for f, e in sorted(entries.items()) if f not in failed and "stats" in e]
+    return {
+        "spec": str(spec.path),
+        "scene": str(spec.scene_path),
+        "output": spec.output,
+        "frame_count": spec.frames,
+        "settings": _jsonable(spec.settings),
+        "finished": len(done),
+        "complete": len(done) == spec.frames,
+        "failed": [{"frame": f, "error": e} for f, e in sorted(failed.items())],
+        "frames": done,
+    }
+
+
+# --- the run -----------------------------------------------------------------------------------
+
+
+def plan(spec: BatchSpec, force: bool = False) -> tuple[list[FrameTask], dict[int, dict]]:
+    """Check every frame's parameters (a bad one fails the run before anything renders) and
+    split the frames into tasks to render and entries of finished frames to keep."""
+    base_scene = scene_without_models(spec)
+    base = spec.digest_base
+    previous = {} if force else read_manifest(spec.manifest)
+    todo, kept = [], {}
+    for frame in range(spec.frames):
+        params = frame_params(spec, frame)
+        apply_frame(base_scene, spec, params, frame)  # validates; the result is dropped
+        path = spec.frame_path(frame)
+        digest = frame_digest(base, params)
+        entry = previous.get(frame)
+        if entry is not None and entry.get("digest") == digest and path.is_file():
+            kept[frame] = entry
+        else:
+            todo.append(FrameTask(frame, params, str(path), digest))
+    return todo, kept
+
+
+def _remove_stale_temporaries(tasks: list[FrameTask]) -> None:
+    """Temporary files a killed run left beside the frames it was writing (write_image names
+    them ``.<stem>.<random><suffix>``)."""
+    for task in tasks:
+        path = Path(task.path)
+        for tmp in path.parent.glob(f".{path.stem}.*{path.suffix}"):
+            tmp.unlink(missing_ok=True)
+
+
+def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
+              progress: bool = True, scene: str | Path | None = None,
+              overrides: dict[str, Any] | None = None, output: str | None = None,
+              manifest: str | Path | None = None) -> dict[str, Any]:
+    """Render the frames of the batch spec at ``spec_path`` that are not finished yet.
+
+    ``scene`` replaces the spec's scene file; ``overrides`` (the render command's names, e.g.
+    ``width``) are added to its ``[settings]``; ``output`` replaces its frame pattern (and the
+    manifest then goes beside the frames, unless ``manifest`` is given). Returns a summary
+    (rendered, skipped, failed frame numbers, seconds, manifest path). Raises DofsplatError
+    after the run if any frame failed (the manifest names them all)."""
+    from tqdm import tqdm
+
+    if jobs < 1:
+        raise DofsplatError(f"--jobs must be >= 1 (got {jobs})")
+    spec = load_spec(spec_path)
+    if scene is not None:
+        if not Path(scene).is_file():
+            raise DofsplatError(f"{scene}: scene file not found")
+        spec = dataclasses.replace(spec, scene_path=Path(scene))
+    if overrides:
+        spec = dataclasses.replace(spec, settings={**spec.settings, **overrides})
+    if output is not None:
+        check_output("--output", output)
+        spec = dataclasses.replace(spec, output=output, manifest=default_manifest(output))
+    if manifest is not None:
+        spec = dataclasses.replace(spec, manifest=Path(manifest))
+    todo, entries = plan(spec, force)
+    for folder in {Path(t.path).parent for t in todo} | {spec.manifest.parent}:
+        folder.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temporaries(todo)
+    failed: dict[int, str] = {}
+    by_frame = {t.frame: t for t in todo}
+    start = time.perf_counter()
+    bar = tqdm(total=spec.frames, initial=len(entries), unit="frame", disable=not progress,
+               desc=spec.path.stem, file=sys.stderr, dynamic_ncols=True)
+
+    def finished(result: dict[str, Any]) -> None:
+        frame = result["frame"]
+        task = by_frame[frame]
+        if "error" in result:
+            failed[frame] = result["error"]
+            entries.pop(frame, None)
+            bar.set_postfix_str(f"frame {frame} failed", refresh=False)
+        else:
+            entries[frame] = {"frame": frame, "file": os.path.relpath(task.path,
+                                                                      spec.manifest.parent),
+                              "params": task.params, "digest": task.digest, **result}
+            bar.set_postfix_str(f"{result['stats'].get('frame_ms', 0):.0f} ms/frame",
+                                refresh=False)
+        _write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
+        bar.update(1)
+
+    _write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
+    try:
+        if todo and (jobs == 1 or len(todo) == 1):
+            _run_here(spec, todo, finished)
+        elif todo:
+            _run_pool(spec, todo, min(jobs, len(todo)), finished)
+    finally:
+        bar.close()
+    summary = {"rendered": len(todo) - len(failed), "skipped": spec.frames - len(todo),
+               "failed": sorted(failed), "seconds": time.perf_counter() - start,
+               "manifest": str(spec.manifest), "frames": spec.frames}
+    if failed:
+        first = min(failed)
+        raise DofsplatError(
+            f"{spec.path}: {len(failed)} of {spec.frames} frames failed "
+            f"({_frame_list(sorted(failed))}); first: frame {first}: {failed[first]}; the other "
+            f"frames are kept, the manifest {spec.manifest} lists the errors; run again to "
+            "retry the failed ones")
+    return summary
+
+
+def _frame_list(frames: list[int], limit: int = 8) -> str:
+    text = ", ".join(str(f) for f in frames[:limit])
+    return text + (f", ... ({len(frames) - limit} more)" if len(frames) > limit else "")
+
+
+def _run_here(spec: BatchSpec, todo: list[FrameTask], finished) -> None:
+    state: dict[str, FrameRenderer] = {}
+
+    def get() -> FrameRenderer:
+        if "r" not in state:
+            state["r"] = FrameRenderer(spec)
+        return state["r"]
+
+    for task in todo:
+        result = _attempt(get, task)
+        finished(result)
+        if result.get("stage") == "load":  # the scene cannot load: every frame would fail
+            for rest in todo[todo.index(task) + 1:]:
+                finished({**result, "frame": rest.frame})
+            return
+
+
+def _run_pool(spec: BatchSpec, todo: list[FrameTask], jobs: int, finished) -> None:
+    lp_threads = max(1, (os.cpu_count() or 1) // jobs)
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
+                               initargs=(os.getpid(), spec, lp_threads))
+    pending = {}
+    try:
+        pending = {pool.submit(_worker_frame, task): task for task in todo}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                task = pending.pop(future)
+                try:
+                    result = future.result()
+                except BrokenProcessPool as err:
+                    result = {"frame": task.frame, "stage": "crash",
+                              "error": f"a worker process died while rendering ({err})"}
+                except Exception as err:  # e.g. a result that could not be sent back
+                    result = {"frame": task.frame, "error": _one_line(err), "stage": "render"}
+                finished(result)
+                if result.get("stage") == "load":
+                    for other, rest in pending.items():
+                        other.cancel()
+                        finished({**result, "frame": rest.frame})
+                    pending = {}
+                    break
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def describe(summary: dict[str, Any]) -> str:
+    return (f"{summary['rendered']} frame(s) rendered, {summary['skipped']} already finished, "
+            f"{summary['seconds']:.1f} s; manifest {summary['manifest']}")
+
+
+__all__ = ["FrameRenderer", "FrameTask", "describe", "plan", "run_batch"]

@@ -1,0 +1,78 @@
+"""``dofsplat convert IN -o OUT.ply``: a mesh or point cloud to a surfel PLY file.
+
+The output is the surfel PLY that ``dofsplat.surfels.ply`` reads back unchanged (positions,
+normals, linear colours, alpha, radii, area weights), written atomically. Importing this module
+costs nothing beyond argparse: the readers are imported when the command runs.
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+from dofsplat.errors import DofsplatError
+
+
+def convert(source: str | Path, output: str | Path, *, samples: int | None = None,
+            sampling: str | None = None, seed: int = 0, binary: bool = True) -> dict:
+    """Read ``source`` with :func:`dofsplat.io.read_model`, write ``output`` (a surfel PLY).
+    Returns a summary: surfels, kind, seconds (reading and estimation; the write excluded)."""
+    from dofsplat.io import model_kind, read_model
+    from dofsplat.surfels.ply import write_surfel_ply
+
+    source, output = Path(source), Path(output)
+    if output.suffix.lower() != ".ply":
+        raise DofsplatError(f"{output}: the output must be a .ply file (got '{output.suffix}')")
+    if output.is_dir():
+        raise DofsplatError(f"{output}: is a folder")
+    if str(output.parent) and not output.parent.is_dir():
+        raise DofsplatError(f"{output}: folder {output.parent} does not exist")
+    if output.exists() and source.exists() and output.resolve() == source.resolve():
+        raise DofsplatError(f"{output}: is the input file; give another output name")
+    start = time.perf_counter()
+    surfels = read_model(source, samples=samples, sampling=sampling, seed=seed)
+    seconds = time.perf_counter() - start
+    write_surfel_ply(output, surfels, binary=binary)
+    return {"surfels": len(surfels), "kind": model_kind(source), "seconds": seconds}
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    summary = convert(args.input, args.output, samples=args.samples, sampling=args.sampling,
+                      seed=args.seed, binary=not args.ascii)
+    kind = {"mesh": "mesh", "points": "point cloud", "surfels": "surfel PLY"}[summary["kind"]]
+    print(f"wrote {args.output} ({summary['surfels']} surfels from a {kind} file, "
+          f"{summary['seconds']:.2f} s)")
+    return 0
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    """Add ``convert`` to the CLI's subcommands."""
+    from dofsplat.io import MESH_SAMPLINGS, SUFFIXES
+
+    parser = commands.add_parser(
+        "convert", help="turn a mesh or point cloud into a surfel PLY",
+        description="Turn a mesh (OBJ, PLY with faces or triangle strips, STL, OFF, glTF) or a "
+                    "point cloud (PLY, PCD) into a surfel PLY: positions, normals, colours, "
+                    f"radii and area weights. Input extensions: {' '.join(SUFFIXES)}.")
+    parser.add_argument("input", help="mesh or point cloud file")
+    parser.add_argument("-o", "--output", required=True, help="OUT.ply (written atomically)")
+    parser.add_argument("--samples", type=_positive_int,
+                        help="meshes: surfels to sample (default: the vertex count, >= 20000)")
+    parser.add_argument("--sampling", choices=MESH_SAMPLINGS,
+                        help="meshes: even area-uniform samples (default) or one per vertex")
+    parser.add_argument("--seed", type=_natural, default=0, help="meshes: sampling seed (>= 0)")
+    parser.add_argument("--ascii", action="store_true", help="write ASCII PLY (default binary)")
+    parser.set_defaults(run=cmd_convert)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 (got {value})")
+    return value
+
+
+def _natural(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (got {value})")
+    return value
