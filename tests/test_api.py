@@ -36,15 +36,18 @@ def test_renderer_keeps_uploaded_splats_across_lens_changes(renderer, small_scen
     assert renderer._geometry is not geometry  # a different splat set (level 0 only)
 
 
-def test_focus_pull_moves_the_sharp_region(renderer, small_scene):
-    """Focused near, the near red sphere is sharper than focused far (gradient energy)."""
-    def sharpness(image, box):
-        patch = image[box][..., :3].mean(axis=2)
-        return float(np.abs(np.diff(patch, axis=0)).mean() + np.abs(np.diff(patch, axis=1)).mean())
+def test_focus_pull_moves_the_sharp_region(renderer):
+    """Focused near, the near red sphere's silhouette is sharp and the far blue sphere blurred;
+    focused far, the other way round (the steepest edge along a row through each)."""
+    scene = dofsplat.apply_overrides(dofsplat.load_scene(dofsplat.DEFAULT_SCENE_PATH),
+                                     width=128, height=96, aperture_radius=0.2)
 
-    near_box = np.s_[26:44, 4:26]  # the near red sphere's silhouette at 64x48
-    near = renderer.render(dofsplat.apply_overrides(small_scene, focus_distance=2.5,
-                                                    aperture_radius=0.15))
-    far = renderer.render(dofsplat.apply_overrides(small_scene, focus_distance=8.0,
-                                                   aperture_radius=0.15))
-    assert sharpness(near, near_box) > 1.3 * sharpness(far, near_box)
+    def steepest(image, row, cols, channel):
+        return float(np.abs(np.diff(image[row, cols, channel])).max())
+
+    near = renderer.render(dofsplat.apply_overrides(scene, focus_distance=2.5))
+    far = renderer.render(dofsplat.apply_overrides(scene, focus_distance=7.5))
+    red_edge = (64, slice(30, 60), 0)  # the near sphere's right silhouette (red channel)
+    blue = (36, slice(30, 60), 2)  # across the far sphere (blue channel)
+    assert steepest(near, *red_edge) > 1.5 * steepest(far, *red_edge)
+    assert steepest(far, *blue) > 1.5 * steepest(near, *blue)

@@ -26,7 +26,7 @@ def test_glsl_error_names_file_and_line(renderer, monkeypatch):
         return real_read(name)
 
     monkeypatch.setattr(shaders, "_read", fake_read)
-    with pytest.raises(DofsplatError) as err:
+    with renderer.ctx, pytest.raises(DofsplatError) as err:  # another test may own the current one
         shaders.load_program(renderer.ctx, vertex="fullscreen.vert", fragment="broken.frag")
     message = str(err.value)
     assert "broken.frag:4" in message and "oops" in message
