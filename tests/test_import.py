@@ -328,7 +328,7 @@ def test_convert_failures_leave_nothing_behind(tmp_path, capsys):
 
 PROCEDURAL = ["chessboard.toml", "partial_occlusion.toml", "leakage.toml"]
 REAL = {"bunnies.toml": "stanford-bunny.obj", "igea.toml": "igea.ply",
-        "milk_carton.toml": "milk_cartoon_all_small_clorox.pcd"}
+        "milk_carton.toml": "milk_cartoon_all_small_clorox.pcd", "chameleon.toml": "chameleon.pts"}
 
 
 def _light_scene(name: str):
@@ -418,3 +418,49 @@ def test_real_pcd_scan():
 def test_real_model_scenes_render(renderer, name):
     _need_models(REAL[name])
     _check_render(renderer, _light_scene(name), 8.0)
+
+
+def _expe_file(path, records, header_extra=""):
+    header = ("[Expe/PointSet/Binary/0.1]\nproperty position 12\nproperty radius 4\n"
+              f"property normal 12\nproperty color 4\n{header_extra}nofpoints {len(records)}\n"
+              "data\n")
+    path.write_bytes(header.encode() + records.tobytes())
+    return path
+
+
+def _expe_records(n):
+    rec = np.zeros(n, [("p", "<f4", 3), ("r", "<f4"), ("n", "<f4", 3), ("c", "u1", 4)])
+    g = np.arange(n)
+    rec["p"] = np.stack([g % 10, g // 10, np.zeros(n)], axis=1)
+    rec["r"], rec["n"] = 1.0, [0.0, 0.0, 1.0]
+    rec["c"] = [255, 128, 0, 7]
+    return rec
+
+
+def test_expe_pts_reader_and_its_errors(tmp_path):
+    rec = _expe_records(100)
+    s = read_model(_expe_file(tmp_path / "a.pts", rec))
+    assert len(s) == 100 and np.allclose(s.normal, [0, 0, 1]) and np.allclose(s.radius, 1.0)
+    np.testing.assert_allclose(s.color[0], [1.0, 0.2158605, 0.0], atol=1e-4)  # sRGB decoded
+    assert np.all(s.area > 0)
+    bad = rec.copy()
+    bad["p"][7, 1] = np.nan
+    with pytest.raises(DofsplatError, match=r"row 7.*'position'"):
+        read_model(_expe_file(tmp_path / "nan.pts", bad))
+    cut = tmp_path / "cut.pts"
+    cut.write_bytes(_expe_file(tmp_path / "full.pts", rec).read_bytes()[:-5])
+    with pytest.raises(DofsplatError, match="truncated"):
+        read_model(cut)
+    (tmp_path / "junk.pts").write_bytes(b"not an expe file")
+    with pytest.raises(DofsplatError, match="not an Expe point set"):
+        read_model(tmp_path / "junk.pts")
+
+
+def test_real_expe_chameleon():
+    _need_models("chameleon.pts")
+    s = read_model(MODELS / "chameleon.pts")
+    assert len(s) == 4594
+    np.testing.assert_allclose(np.linalg.norm(s.normal, axis=1), 1.0, atol=1e-5)
+    lo, hi = s.position.min(axis=0), s.position.max(axis=0)
+    np.testing.assert_allclose(hi - lo, [25.8, 45.0, 100.0], atol=0.2)
+    assert 0.15 < s.color[:, 1].mean() < 0.35  # greens and browns, decoded from sRGB

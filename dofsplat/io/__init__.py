@@ -5,6 +5,7 @@
 - ``.ply``: a ``face`` or ``tristrips`` element makes it a mesh (:mod:`dofsplat.io.mesh`);
   otherwise it is a point set for the surfel reader (:mod:`dofsplat.surfels.ply`, plyfile);
 - ``.pcd``: a point cloud (:mod:`dofsplat.io.pointcloud`, pypcd4);
+- ``.pts``: an Expe binary point set (position, radius, normal, colour records);
 - ``.obj .stl .off .glb .gltf``: a mesh (trimesh).
 
 Used by ``dofsplat convert`` and by a scene's ``[[model]] file = ...``. Meshes and PCD need the
@@ -19,7 +20,7 @@ from dofsplat.errors import input_error
 from dofsplat.surfels import Surfels
 
 MESH_SUFFIXES = (".obj", ".stl", ".off", ".glb", ".gltf")
-POINT_CLOUD_SUFFIXES = (".pcd",)
+POINT_CLOUD_SUFFIXES = (".pcd", ".pts")
 PLY_SUFFIX = ".ply"
 SUFFIXES = (PLY_SUFFIX, *POINT_CLOUD_SUFFIXES, *MESH_SUFFIXES)
 #: PLY elements that make a PLY file a mesh.
@@ -92,9 +93,10 @@ def read_model(
         surfels = read_mesh(path, count=samples, sampling=sampling or "area", seed=seed,
                             compute_area=compute_area)
     elif kind == "points":
-        from dofsplat.io.pointcloud import read_pcd
+        from dofsplat.io.pointcloud import read_expe_pts, read_pcd
 
-        surfels = read_pcd(path, compute_area=compute_area)
+        reader = read_expe_pts if path.suffix.lower() == ".pts" else read_pcd
+        surfels = reader(path, compute_area=compute_area)
     else:
         from dofsplat.surfels.ply import read_surfel_ply
 

@@ -181,3 +181,60 @@ def read_pcd(path: str | Path, *, compute_area: bool = True) -> Surfels:
     return surfels_from_points(path, xyz, normal, color, None, radius, viewpoint=viewpoint,
                                compute_area=compute_area)
 
+
+
+# --- Expe point sets (.pts) ----------------------------------------------------------------------
+
+#: The header line of Gael Guennebaud's Expe binary point sets (no library reads them).
+EXPE_MAGIC = "[Expe/PointSet/Binary/0.1]"
+#: Properties whose meaning we know, by name and byte size; others are skipped by their size.
+_EXPE_KNOWN = {"position": ("3f4", 12), "radius": ("f4", 4), "normal": ("3f4", 12),
+               "color": ("4u1", 4)}
+
+
+def read_expe_pts(path: str | Path, *, compute_area: bool = True) -> Surfels:
+    """Surfels from an Expe binary point set: an ASCII header (``property NAME BYTES`` lines,
+    ``nofpoints N``, ``data``) followed by N packed little-endian records. ``position`` is
+    required; ``normal``, ``radius`` (used where > 0) and ``color`` (sRGB bytes; the fourth byte
+    is not an alpha in the files seen, so it is ignored) are used when present; what is missing
+    is estimated."""
+    path = Path(path)
+    raw = path.read_bytes()
+    end = raw.find(b"\ndata\n")
+    if not raw.startswith(EXPE_MAGIC.encode()) or end < 0:
+        raise input_error(path, f"not an Expe point set (expected '{EXPE_MAGIC}' ... 'data')")
+    fields, count = [], None
+    for line_no, line in enumerate(raw[:end].decode("ascii", "replace").splitlines()[1:], 2):
+        words = line.split()
+        if len(words) == 3 and words[0] == "property" and words[2].isdigit():
+            name, size = words[1], int(words[2])
+            known = _EXPE_KNOWN.get(name)
+            if known is not None and known[1] != size:
+                raise input_error(path, f"header line {line_no}: '{name}' has {size} bytes, "
+                                  f"expected {known[1]}", field=name)
+            fields.append((name, known[0] if known else f"V{size}"))
+        elif len(words) == 2 and words[0] == "nofpoints" and words[1].isdigit():
+            count = int(words[1])
+        elif words:
+            raise input_error(path, f"header line {line_no}: cannot read '{line.strip()}'")
+    names = [name for name, _ in fields]
+    if count is None or "position" not in names:
+        raise input_error(path, "the header needs 'nofpoints' and a 'position' property")
+    record = np.dtype([(n, "<" + t if t[0] not in "V" else t) for n, t in fields])
+    body = raw[end + len(b"\ndata\n"):]
+    if len(body) < count * record.itemsize:
+        raise input_error(path, f"truncated: {count} records of {record.itemsize} bytes need "
+                          f"{count * record.itemsize} bytes, the file has {len(body)}")
+    data = np.frombuffer(body, record, count)
+    position = data["position"].astype(np.float64)
+    bad = np.argwhere(~np.isfinite(position))
+    if len(bad):
+        raise input_error(path, "non-finite coordinate", row=int(bad[0][0]), field="position")
+    normal = data["normal"].astype(np.float64) if "normal" in names else None
+    radius = data["radius"].astype(np.float64) if "radius" in names else None
+    if "color" in names:
+        color = srgb_to_linear(data["color"][:, :3] / 255.0).astype(np.float32)
+    else:
+        color = np.full((count, 3), DEFAULT_GREY, np.float32)
+    return surfels_from_points(path, position, normal, color, None, radius,
+                               compute_area=compute_area)
