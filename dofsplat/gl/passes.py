@@ -170,13 +170,17 @@ class LayerTargets:
         return LayerTarget(depth, cw, dor, ctx.framebuffer(depth_attachment=depth))
 
     def accumulation_fbo(self, first: int, count: int) -> moderngl.Framebuffer:
-        """Colour attachments (cw, dor) of layers first .. first + count - 1, no depth."""
+        """Colour attachments (cw, dor) of layers first .. first + count - 1; a group of one
+        layer also gets its bound as the depth attachment, for the depth test."""
         key = (first, count)
         if key not in self._groups:
             layers = [self[i] for i in range(first, first + count)]
             attachments = [t for layer in layers for t in (layer.color_weight,
                                                            layer.depth_opacity_range)]
-            self._groups[key] = self.ctx.framebuffer(attachments)
+            depth = layers[0].depth if count == 1 else None
+            fbo = self.ctx.framebuffer(attachments, depth)
+            fbo.depth_mask = False  # the bound is tested, never written
+            self._groups[key] = fbo
         return self._groups[key]
 
     def release(self) -> None:
@@ -237,11 +241,15 @@ class LayerPasses:
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.disable(moderngl.DEPTH_TEST)
+        if count == 1:
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<="
+        else:
+            ctx.disable(moderngl.DEPTH_TEST)
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        for i in range(count):
+        for i in range(count if count > 1 else 0):  # a single layer uses the depth test
             targets[first + i].depth.use(location=i)
         if first > 0:
             targets[first - 1].depth.use(location=count)
