@@ -169,20 +169,25 @@ def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float
     prefilter); a node is selected when acceptable and no ancestor is. Level 0 is always
     acceptable, so every surfel is covered by exactly one selected node."""
     m = frame.view_from_local
-    z = -((h.position - anchor) @ m[2, :3] + m[2, 3])
+    coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
+    z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
     z_safe = np.maximum(z, frame.near)
     coc = frame.coc_per_inverse_depth * np.abs(1.0 / z_safe - frame.inverse_focus)
     allowed = lod_bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
-    acceptable = ((frame.eta / z_safe) ** 2 * h.lod_variance <= allowed) & (z > frame.near)
-    acceptable[: h.level_offsets[1]] = True
+    acceptable = np.ones(len(h), bool)
+    acceptable[coarse] = ((frame.eta / z_safe) ** 2 * h.lod_variance[coarse] <= allowed) & (
+        z > frame.near
+    )
     covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable
     selected = np.zeros(len(h), bool)
-    for level in range(h.levels - 1, -1, -1):
+    for level in range(h.levels - 1, 0, -1):
         lo, hi = h.level_offsets[level], h.level_offsets[level + 1]
         parent = h.parent[lo:hi]
         above = covered[parent] if level < h.levels - 1 else np.zeros(hi - lo, bool)
         selected[lo:hi] = acceptable[lo:hi] & ~above
         covered[lo:hi] = above | acceptable[lo:hi]
+    n0 = h.level_offsets[1]  # level 0: every surfel without a selected ancestor
+    selected[:n0] = ~covered[h.parent[:n0]] if h.levels > 1 else True
     return np.flatnonzero(selected)
 
 
