@@ -2,14 +2,12 @@
 ``--debug`` shows the traceback instead."""
 
 import argparse
-import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from dofsplat.errors import DofsplatError
+from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene import METHODS
 
 EXIT_ERROR = 1
@@ -78,19 +76,6 @@ def cmd_view(args: argparse.Namespace) -> int:
     from dofsplat.viewer.app import run_viewer  # glfw, PyOpenGL, imgui-bundle: only here
 
     return run_viewer(args)
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    if not path.parent.is_dir() and str(path.parent):
-        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -39,6 +39,7 @@ from dofsplat.batch.spec import (
     scene_without_models,
 )
 from dofsplat.errors import DofsplatError
+from dofsplat.jsonfile import write_json_atomic
 
 #: How often (s) a worker checks that the process that started it is still there.
 PARENT_POLL_S = 0.5
@@ -151,12 +152,6 @@ def read_manifest(path: Path) -> dict[int, dict]:
         return {}
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    from dofsplat.cli import write_json_atomic
-
-    write_json_atomic(path, data)
-
-
 def _manifest(spec: BatchSpec, entries: dict[int, dict], failed: dict[int, str]) -> dict:
     done = [e for f, e in sorted(entries.items()) if f not in failed and "stats" in e]
     return {
@@ -254,10 +249,10 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
                               "params": task.params, "digest": task.digest, **result}
             bar.set_postfix_str(f"{result['stats'].get('frame_ms', 0):.0f} ms/frame",
                                 refresh=False)
-        _write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
+        write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
         bar.update(1)
 
-    _write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
+    write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
     try:
         if todo and (jobs == 1 or len(todo) == 1):
             _run_here(spec, todo, finished)

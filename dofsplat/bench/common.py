@@ -7,13 +7,11 @@ ratios within one run, never against thresholds.
 """
 
 import datetime
-import json
 import math
 import os
 import platform
 import statistics
 import subprocess
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,6 +22,7 @@ import numpy as np
 
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
+from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene import Scene
 
 T = TypeVar("T")
@@ -213,18 +212,7 @@ def _plain(value: Any) -> Any:
 
 def write_json(path: Path, data: dict[str, Any]) -> Path:
     """Write ``data`` as indented JSON, atomically (a crash never leaves half a file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from other users
-        with os.fdopen(fd, "w") as f:
-            json.dump(_plain(data), f, indent=2, allow_nan=False)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_json_atomic(path, _plain(data), make_parents=True)
 
 
 def log(message: str) -> None:
