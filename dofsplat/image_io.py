@@ -44,6 +44,7 @@ def write_image(path: str | os.PathLike, rgba: np.ndarray) -> Path:
     else:
         pixels = np.ascontiguousarray(rgba)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the image from other users
     os.close(fd)
     try:
         buf = oiio.ImageBuf(pixels)

@@ -56,3 +56,8 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
 def test_unknown_extension_rejected(tmp_path):
     with pytest.raises(DofsplatError, match="unsupported image extension"):
         write_image(tmp_path / "x.jpg", np.zeros((2, 2, 4)))
+
+
+def test_written_images_are_readable_by_others(tmp_path):
+    out = write_image(tmp_path / "p.png", np.zeros((2, 2, 4), np.float32))
+    assert out.stat().st_mode & 0o044 == 0o044
