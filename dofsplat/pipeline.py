@@ -69,9 +69,8 @@ def draw_list(splat_set: SplatSet, frame: Frame) -> DrawList:
             local = select_nodes(h, frame, splat_set.anchor, frame.lod_bias)
             counts = np.bincount(node_levels(h, local), minlength=h.levels)
         else:
-            level0 = h.level_offsets[1] if h is not None else r.count
-            local = np.arange(level0)
-            counts = np.array([level0])
+            local = np.arange(r.level0_count)
+            counts = np.array([r.level0_count])
         parts.append((local + r.first).astype(np.uint32))
         ranges.append(DrawRange(first, len(local), r.model))
         first += len(local)

@@ -38,6 +38,11 @@ class ModelRange:
     model: Model
     hierarchy: Hierarchy | None = None
 
+    @property
+    def level0_count(self) -> int:
+        """The model's surfels: its first records (a hierarchy stores level 0 first)."""
+        return self.count if self.hierarchy is None else int(self.hierarchy.level_offsets[1])
+
 
 @dataclass
 class SplatSet:

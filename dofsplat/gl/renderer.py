@@ -78,6 +78,7 @@ class Renderer:
         self._splat_set: SplatSet | None = None
         self._geometry: SplatGeometry | None = None
         self._last_draw: DrawList | None = None
+        self._level0_indices_uploaded = False  # the index buffer holds level 0 as drawn now
         self.stats: dict[str, object] = {}
 
     # --- resources ---------------------------------------------------------------------------
@@ -88,6 +89,7 @@ class Renderer:
             if self._geometry is not None:
                 self._geometry.release()
             self._splat_set = scene_splats(scene)
+            self._level0_indices_uploaded = False
             self._geometry = SplatGeometry(self.ctx, self._splat_set.splats)
             self._scene_key = key
         return self._splat_set
@@ -104,10 +106,13 @@ class Renderer:
         """Peel layers until the budget is spent or one is empty; resolve. Returns the resolved
         texture and the number of layers used."""
         splat_set = self._upload(scene)
-        draw = draw_list(splat_set, frame)
-        self._geometry.set_indices(draw.indices)
-        self._last_draw = draw
-        ranges = draw.ranges
+        # Level 0 is the same list in every view without LOD (all lens samples of "accum"):
+        # upload it once per splat set rather than once per view.
+        if frame.lod_bias is not None or not self._level0_indices_uploaded:
+            self._last_draw = draw_list(splat_set, frame)
+            self._geometry.set_indices(self._last_draw.indices)
+            self._level0_indices_uploaded = frame.lod_bias is None
+        ranges = self._last_draw.ranges
         size = (frame.width, frame.height)
         targets = self._layer_targets(size)
         values = frame_uniforms(frame)
@@ -213,7 +218,6 @@ class Renderer:
             "height": scene.camera.height,
         }
 
-
     @_on_own_context
     def release(self) -> None:
         for obj in (self._geometry, self._targets):
@@ -221,14 +225,18 @@ class Renderer:
                 obj.release()
         self._geometry = self._targets = None
         self._scene_key = None
+        self._level0_indices_uploaded = False
 
 
 def max_coc_in_view(splat_set: SplatSet, frame: Frame, scene: Scene) -> float:
-    """The largest CoC radius (px) of the splat centres that project into the image."""
-    if len(splat_set) == 0:
+    """The largest CoC radius (px) of the surfel centres (level 0; the coarser LOD nodes lie
+    among them) that project into the image."""
+    level0 = [splat_set.splats["position"][r.first : r.first + r.level0_count]
+              for r in splat_set.ranges]
+    if sum(len(p) for p in level0) == 0:
         return 0.0
     m = frame.view_from_local
-    eye = splat_set.splats["position"].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    eye = np.concatenate(level0).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
     z = -eye[:, 2]
     in_depth = (z >= scene.camera.near) & (z <= scene.camera.far)
     z_safe = np.where(in_depth, z, 1.0)
