@@ -107,8 +107,8 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
     if n > ROOT_NODES:
         centre = 0.5 * (position.min(axis=0) + position.max(axis=0))
         rel = position - centre
-        h0 = float(np.median(surfels.radius[surfels.radius > 0])) if np.any(surfels.radius > 0) \
-            else 1.0
+        positive = surfels.radius[surfels.radius > 0]
+        h0 = float(np.median(positive)) if len(positive) else 1.0
         cell = np.floor((rel - rel.min(axis=0)) / h0).astype(np.int64)
         direction = _direction_class(normal)
         # Moments of the current level's nodes (they add exactly when nodes merge).
@@ -120,15 +120,14 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
         count = n
         for _ in range(MAX_LEVELS):
             cell = cell >> 1
-            keys, parent, _ = np.unique(_cell_keys(cell, direction), return_inverse=True,
-                                        return_counts=True)
+            # first: one member of each new node, whose (coarser) cell and direction it keeps.
+            keys, first, parent = np.unique(_cell_keys(cell, direction), return_index=True,
+                                            return_inverse=True)
             groups = len(keys)
             if groups > MIN_REDUCTION * count:
                 break
             parents.append(parent)
             m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
-            first = np.zeros(groups, np.int64)
-            first[parent[::-1]] = np.arange(len(parent))[::-1]
             cell, direction = cell[first], direction[first]
             levels.append(_node_level(m, centre))
             count = groups
