@@ -1,7 +1,8 @@
-"""``dofsplat bench lod`` runs end to end on a tiny configuration and writes what it promises.
+"""The ``dofsplat bench`` parts run end to end on tiny configurations and write what they promise.
 
-Only the machinery is checked (keys, counts, the CoC it aimed at, skipping): frame times are
-never compared with thresholds in tests (DESIGN §7).
+Only the machinery is checked (keys, counts, the CoC aimed at, skipping, the metrics, the
+fragment count of the ceiling pass): frame times are never compared with thresholds in tests
+(DESIGN §7).
 """
 
 import dataclasses
@@ -12,7 +13,10 @@ import numpy as np
 import pytest
 from plyfile import PlyData, PlyElement
 
+from dofsplat.bench import ceiling as bench_ceiling
 from dofsplat.bench import lod as bench_lod
+from dofsplat.bench import scale as bench_scale
+from dofsplat.bench import trade as bench_trade
 
 POINT_KEYS = {"coc_px", "aperture_radius", "lod", "frame_ms", "warmup_ms", "frames_ms",
               "splats", "splats_per_level", "layers", "max_coc_px"}
@@ -81,3 +85,138 @@ def test_bench_lod_tiny_run_writes_json_and_chart(renderer, tmp_path, monkeypatc
     if plot:
         assert (tmp_path / "out" / "lod-test.png").stat().st_size > 10_000
     assert f"default: {default['surfels']} surfels" in capsys.readouterr().out
+
+
+# --- trade ---------------------------------------------------------------------------------------
+
+def _accum(samples, psnrs, ms_per_sample=10.0):
+    return [{"method": "accum", "samples": n, "psnr_db": db, "ssim": 1 - 1 / db,
+             "flip": 1 / db, "frame_ms": ms_per_sample * n} for n, db in zip(samples, psnrs,
+                                                                             strict=True)]
+
+
+def test_matching_samples_interpolates_in_log_n_and_bounds_the_ends():
+    accum = _accum([4, 16, 64], [20.0, 30.0, 40.0])
+    # Half way between 20 and 30 dB: half way between log2 4 and log2 16, i.e. N = 8.
+    match = bench_trade.matching_samples(accum, 25.0, "psnr_db")
+    assert match["bound"] == "interpolated"
+    assert match["samples"] == pytest.approx(8.0) and match["frame_ms"] == pytest.approx(80.0)
+    # FLIP improves downwards: 1/25 lies between 1/20 and 1/30.
+    flip = bench_trade.matching_samples(accum, 1 / 25.0, "flip")
+    assert flip["bound"] == "interpolated" and 4 < flip["samples"] < 16
+    assert bench_trade.matching_samples(accum, 45.0, "psnr_db")["bound"] == "beyond"
+    within = bench_trade.matching_samples(accum, 15.0, "psnr_db")
+    assert within["bound"] == "within" and within["samples"] == 4
+
+
+def test_fast_vs_accum_and_pareto():
+    points = [{"label": "splat LOD 0.25", "method": "splat", "psnr_db": 30.0, "ssim": 1 - 1 / 30,
+               "flip": 1 / 30, "frame_ms": 20.0},
+              {"label": "postfilter", "method": "postfilter", "psnr_db": 25.0,
+               "ssim": 0.9, "flip": 0.1, "frame_ms": 30.0},
+              *_accum([4, 16, 64], [20.0, 30.0, 40.0])]
+    fast = bench_trade.fast_vs_accum(points, "splat LOD 0.25")
+    assert fast["psnr_db"]["accum_samples"] == pytest.approx(16.0)
+    assert fast["psnr_db"]["accum_over_fast"] == pytest.approx(160.0 / 20.0)
+    bench_trade.mark_pareto(points)
+    assert [p["pareto"] for p in points] == [True, False, False, False, True]
+
+
+def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypatch):
+    monkeypatch.setenv("DOFSPLAT_CACHE_DIR", str(tmp_path / "cache"))
+    scan = tmp_path / "scan.ply"
+    _write_scan(scan)
+    plot = importlib.util.find_spec("matplotlib") is not None
+    config = bench_trade.TradeBenchConfig(
+        "test", 48, 36, reference_samples=8, accum_samples=(2, 8), lod_biases=(0.25, 1.0),
+        repeats=1, point_budget_s=0.5, scan=scan)
+    bench_trade.run(config, tmp_path, plot=plot, renderer=renderer)
+    data = json.loads((tmp_path / "trade-test.json").read_text())
+    assert set(data["machine"]) >= MACHINE_KEYS
+    assert [s["name"] for s in data["scenes"]] == ["default", "partial_occlusion", "scan"]
+    labels = ["splat LOD 0.25", "splat LOD 1", "postfilter", "splat no LOD", "accum 2",
+              "accum 8"]
+    for s in data["scenes"]:
+        assert [p["label"] for p in s["points"]] == labels
+        assert s["max_coc_px"] > 1  # every scene is blurred
+        by_label = {p["label"]: p for p in s["points"]}
+        for p in s["points"]:
+            assert p["frame_ms"] > 0 and 0 < p["ssim"] <= 1 and 0 <= p["flip"] <= 1
+        # accum with the reference's own samples is the reference: the metrics must say so.
+        same = by_label["accum 8"]
+        assert same["psnr_db"] == 200.0 and same["ssim"] == pytest.approx(1.0)
+        assert same["flip"] == pytest.approx(0.0, abs=1e-6)
+        assert by_label["accum 2"]["psnr_db"] < 100
+        assert any(p["pareto"] for p in s["points"])
+        assert s["fast"]["label"] == "splat LOD 0.25" and s["fast"]["psnr_db"]["accum_ms"] > 0
+    if plot:
+        assert (tmp_path / "trade-test.png").stat().st_size > 10_000
+
+
+# --- ceiling -------------------------------------------------------------------------------------
+
+def test_trivial_pass_shades_each_pixel_centre_inside_each_quad_once(renderer):
+    """The ceiling's count of fragments is that of the quads: a pixel is shaded once per quad
+    that holds its centre (quads clipped by the viewport), so the raw rate is for exactly these
+    splats. Every quad edge lies a quarter pixel from the pixel centres, so that no rasteriser
+    rounding can decide a pixel."""
+    size = (40, 30)
+    rng = np.random.default_rng(3)
+    center = rng.integers([-5, -5], [45, 35], size=(200, 2)) + 0.25
+    half = rng.integers(1, 25, size=(200, 2)) / 2.0
+    trivial = bench_ceiling.TrivialSplatPass(renderer.ctx, size)
+    trivial.upload(center, half)
+    trivial.draw()
+    px, py = np.arange(size[0]) + 0.5, np.arange(size[1]) + 0.5
+    inside_x = (np.abs(px[None, :] - center[:, :1]) < half[:, :1]).sum(1)
+    inside_y = (np.abs(py[None, :] - center[:, 1:]) < half[:, 1:]).sum(1)
+    assert trivial.fragments() == float((inside_x * inside_y).sum()) > 0
+    trivial.release()
+
+
+def test_bench_ceiling_tiny_run(renderer, tmp_path):
+    plot = importlib.util.find_spec("matplotlib") is not None
+    config = bench_ceiling.CeilingBenchConfig("test", 64, 48, repeats=1, point_budget_s=0.5,
+                                              dense_surfels=None)
+    bench_ceiling.run(config, tmp_path, plot=plot, renderer=renderer)
+    data = json.loads((tmp_path / "ceiling-test.json").read_text())
+    assert set(data["machine"]) >= MACHINE_KEYS
+    pinhole, blurred = data["points"]
+    assert (pinhole["frame"], blurred["frame"]) == ("pinhole", "blurred")
+    assert pinhole["layers"] == 1 and pinhole["splat_draws"] == 2
+    assert blurred["layers"] > 1 and blurred["splat_draws"] > pinhole["splat_draws"]
+    assert blurred["max_coc_px"] == pytest.approx(0.1 * 64, rel=0.1)
+    for p in data["points"]:
+        assert p["splats"] > 0 and p["fragments"] > p["splats"] * 0.1
+        assert p["ours_ms"] > 0 and p["trivial_ms"] > 0
+    # LOD trades blurred splats for fewer, larger ones.
+    assert blurred["splats"] < pinhole["splats"]
+    assert blurred["mean_quad_px"] > pinhole["mean_quad_px"]
+
+
+# --- scale ---------------------------------------------------------------------------------------
+
+def test_bench_scale_tiny_run_measures_each_point_in_its_own_process(tmp_path):
+    plot = importlib.util.find_spec("matplotlib") is not None
+    config = bench_scale.ScaleBenchConfig("test", surfel_counts=(3000,), sizes=(64,),
+                                          repeats=1, point_budget_s=0.5)
+    bench_scale.run(config, tmp_path, plot=plot)
+    data = json.loads((tmp_path / "scale-test.json").read_text())
+    assert data["machine"]["gl_renderer"] != "unknown"
+    surfels, resolution = data["points"]
+    assert surfels["sweep"] == "surfels" and 3000 <= surfels["surfels"] < 6000
+    assert surfels["width"] == surfels["height"] == bench_scale.SURFEL_SWEEP_SIZE
+    assert resolution["width"] == resolution["height"] == 64
+    for p in data["points"]:
+        assert p["peak_rss_mib"] > 50 and p["setup_s"] > 0
+        assert p["pinhole"]["frame_ms"] > 0 and p["blurred"]["layers"] > 1
+        assert p["pinhole"]["max_coc_px"] == 0
+        assert p["blurred"]["max_coc_px"] == pytest.approx(
+            bench_scale.BLUR_COC_FRACTION * p["width"], rel=0.1)
+
+
+def test_bench_command_rejects_an_unknown_part(capsys):
+    from dofsplat.cli import main
+
+    assert main(["bench", "lod", "nope"]) == 1
+    assert "unknown benchmark part 'nope'" in capsys.readouterr().err

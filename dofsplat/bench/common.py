@@ -1,5 +1,5 @@
 """What every benchmark shares (DESIGN §7): the machine it ran on, frame timing, the CoC a lens
-gives a scene, PSNR, and JSON output.
+gives a scene, and JSON output.
 
 Timings are medians of repeated frames after one warm-up, each read back to ``ctx.finish()``
 (:meth:`dofsplat.gl.renderer.Renderer.render` times one frame per call). They are compared as
@@ -26,10 +26,6 @@ from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene import Scene
 
 T = TypeVar("T")
-
-#: PSNR of two identical images: the MSE is floored so that the value stays finite in JSON.
-PSNR_MSE_FLOOR = 1e-20
-
 
 # --- the machine ---------------------------------------------------------------------------------
 
@@ -178,16 +174,6 @@ def aperture_for_coc(scene: Scene, coc_px: float) -> float:
     if per_aperture <= 0:
         raise DofsplatError("cannot blur this view: every visible surfel lies on the focus plane")
     return coc_px / per_aperture
-
-
-# --- error ---------------------------------------------------------------------------------------
-
-
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    """PSNR in dB over the RGB channels, peak 1 (linear values); at most 200 dB."""
-    diff = np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]
-    mse = float(np.mean(diff * diff))
-    return 10.0 * math.log10(1.0 / max(mse, PSNR_MSE_FLOOR))
 
 
 # --- output --------------------------------------------------------------------------------------

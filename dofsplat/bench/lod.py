@@ -21,12 +21,9 @@ longer than the whole budget is timed once, by its warm-up.
 Writes ``lod.json`` and ``lod.png`` (``lod-quick.*`` with ``--quick``) into the output folder.
 """
 
-import copy
 import dataclasses
-import math
 import time
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,35 +37,30 @@ from dofsplat.bench.common import (
     load_average,
     log,
     machine_info,
-    psnr,
     require_matplotlib,
     time_frames,
     timed,
     write_json,
 )
-from dofsplat.errors import DofsplatError
+from dofsplat.bench.metrics import psnr
+from dofsplat.bench.scenes import (
+    DEFAULT_SCAN,
+    BenchScene,
+    default_scene,
+    dense_scene,
+    scan_scene,
+)
 from dofsplat.gl.renderer import Renderer
-from dofsplat.scene import Light, Model, RenderSettings, Scene
-from dofsplat.scene.camera import Camera, Lens
-from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene, scene_from_dict
-from dofsplat.surfels import Surfels
-from dofsplat.surfels.area import area_weights
-from dofsplat.surfels.estimate import estimate_normals, estimate_radii
+from dofsplat.scene import Scene
+from dofsplat.scene.config import apply_overrides
 
 #: The largest CoC radii (pixels) of the full benchmark, and the subset ``--quick`` runs.
 FULL_COC_PX = (0.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
 QUICK_COC_PX = (0.0, 4.0, 32.0)
 #: The blur at which the summary compares the LOD frame with the pinhole frame.
 SUMMARY_COC_PX = 32.0
-#: The real scan used when present (the repository's sibling ``shared/models`` folder).
-DEFAULT_SCAN = Path(__file__).resolve().parents[3] / "shared" / "models" / "igea.ply"
 #: Surfel count of the dense scene (b).
 DENSE_SURFELS = 1_000_000
-#: Colour of the scan (it has none), linear RGB: a plaster white.
-SCAN_COLOR = (0.78, 0.74, 0.68)
-#: The scan is seen from this direction (its face looks along +z, y up), framed to fit.
-SCAN_VIEW_DIRECTION = (0.35, 0.25, 1.0)
-SCAN_FOV_Y = 40.0
 
 #: PSNRs at or above this are identical images (``common.psnr`` caps them at 200 dB).
 IDENTICAL_DB = 100.0
@@ -109,104 +101,6 @@ class LodBenchConfig:
         return cls("full", FULL_COC_PX, 160, 120, repeats=3, point_budget_s=6.0,
                    frame_cap_s=120.0, psnr_frame_cap_s=240.0, accum_samples=256,
                    dense_surfels=DENSE_SURFELS, scan=scan)
-
-
-@dataclass
-class BenchScene:
-    """One benchmarked scene at the benchmark's resolution, with what it took to make."""
-
-    name: str
-    scene: Scene
-    description: str
-    setup_s: float
-    psnr: bool = False  # score LOD and no-LOD against accum on this scene
-    time_hierarchy: bool = False  # time build_hierarchy and the warm-cache reload
-    info: dict[str, Any] = field(default_factory=dict)
-
-
-# --- scenes ------------------------------------------------------------------------------------
-
-
-def default_scene(width: int, height: int) -> BenchScene:
-    """(a) ``scenes/default.toml`` at the benchmark resolution."""
-    scene, ms = timed(lambda: load_scene(DEFAULT_SCENE_PATH))
-    return BenchScene("default", apply_overrides(scene, width=width, height=height),
-                      f"{DEFAULT_SCENE_PATH.name}", ms / 1e3, psnr=True)
-
-
-def dense_scene(min_surfels: int, width: int, height: int,
-                default_surfels: int | None = None) -> BenchScene:
-    """(b) The default scene's layout with every shape's ``spacing`` scaled down by one factor,
-    about the smallest reduction that gives at least ``min_surfels`` surfels.
-    ``default_surfels``: the default scene's count, where already known."""
-    start = time.perf_counter()
-    data = tomllib.loads(DEFAULT_SCENE_PATH.read_text())
-    base = default_surfels or load_scene(DEFAULT_SCENE_PATH).surfel_count
-    # Counts go about as 1 / spacing^2 (a factor > 1 makes it sparser); aim 2 % past the target,
-    # since the grids' rounding makes the first guess fall short about as often as not.
-    factor = 0.98 * math.sqrt(base / min_surfels)
-    for _ in range(20):
-        scaled = copy.deepcopy(data)
-        for model in scaled.get("model", []):
-            if "spacing" in model:
-                model["spacing"] *= factor
-        scene = scene_from_dict(scaled, DEFAULT_SCENE_PATH.parent, f"dense {DEFAULT_SCENE_PATH}")
-        if scene.surfel_count >= min_surfels:
-            break
-        factor *= 0.98
-    else:
-        raise DofsplatError(f"cannot reach {min_surfels} surfels by shrinking the spacings of "
-                            f"{DEFAULT_SCENE_PATH}")
-    setup_s = time.perf_counter() - start
-    return BenchScene("dense", apply_overrides(scene, width=width, height=height),
-                      f"{DEFAULT_SCENE_PATH.name}, every spacing x {factor:.3f}", setup_s,
-                      time_hierarchy=True, info={"spacing_factor": factor})
-
-
-def read_scan_surfels(path: Path) -> tuple[Surfels, dict[str, Any]]:
-    """The vertices of a PLY scan (other elements, e.g. ``tristrips``, ignored) as surfels:
-    PCA normals oriented over the k-NN graph, k-NN radii, partition-of-unity area weights.
-    Rows with a non-finite coordinate are dropped (and counted)."""
-    from plyfile import PlyData
-
-    try:
-        vertex = PlyData.read(str(path))["vertex"]
-        position = np.stack([vertex[c] for c in ("x", "y", "z")], axis=1).astype(np.float64)
-    except (OSError, KeyError, ValueError) as err:
-        raise DofsplatError(f"{path}: cannot read the scan's x y z vertices ({err})") from None
-    finite = np.isfinite(position).all(axis=1)
-    position = position[finite]
-    if len(position) < 3:
-        raise DofsplatError(f"{path}: fewer than 3 finite vertices")
-    timings: dict[str, Any] = {"vertices": len(position), "dropped_rows": int((~finite).sum())}
-    normal, timings["normals_ms"] = timed(lambda: estimate_normals(position))
-    radius, timings["radii_ms"] = timed(lambda: estimate_radii(position))
-    area, timings["area_weights_ms"] = timed(lambda: area_weights(position, normal, radius))
-    color = np.broadcast_to(np.asarray(SCAN_COLOR, np.float32), position.shape)
-    return Surfels(position, normal, radius, color, None, area), timings
-
-
-def scan_scene(path: Path, width: int, height: int) -> BenchScene:
-    """(c) A scan, framed from ``SCAN_VIEW_DIRECTION`` to fit the view, focused on its centre,
-    lit by one directional light."""
-    (surfels, info), ms = timed(lambda: read_scan_surfels(path))
-    centre = 0.5 * (surfels.position.min(axis=0) + surfels.position.max(axis=0))
-    bound = float(np.linalg.norm(surfels.position - centre, axis=1).max())
-    distance = bound / math.sin(math.radians(SCAN_FOV_Y) / 2.0)  # the bounding sphere fits
-    direction = np.asarray(SCAN_VIEW_DIRECTION) / np.linalg.norm(SCAN_VIEW_DIRECTION)
-    camera = Camera(position=tuple(centre + distance * direction), look_at=tuple(centre),
-                    fov_y=SCAN_FOV_Y, width=width, height=height, near=0.05 * distance,
-                    far=10.0 * distance)
-    scene = Scene(
-        camera=camera,
-        lens=Lens(focus_distance=distance),
-        render=RenderSettings(shading="phong", background=(0.55, 0.65, 0.8), ambient=0.25),
-        lights=[Light(direction=(-0.4, -1.0, -0.6), color=(1.0, 0.97, 0.9), intensity=0.9)],
-        models=[Model(name=path.stem, surfels=surfels, specular=0.2)],
-        path=path,
-    )
-    return BenchScene(path.stem, scene, f"{path.name}: vertices only, normals, radii and area "
-                      "weights estimated", ms / 1e3, info=info)
 
 
 # --- measuring ---------------------------------------------------------------------------------
@@ -553,8 +447,6 @@ def _count(n: int) -> str:
     return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e3 else str(n)
 
 
-def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> int:
+def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
     """The ``dofsplat bench lod`` command."""
-    config = LodBenchConfig.quick(scan) if quick else LodBenchConfig.full(scan)
-    run(config, out)
-    return 0
+    return run(LodBenchConfig.quick(scan) if quick else LodBenchConfig.full(scan), out)
