@@ -8,7 +8,7 @@ from pathlib import Path
 
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
-from dofsplat.scene import METHODS
+from dofsplat.scene import ACCUMULATION_PRECISIONS, METHODS
 
 EXIT_ERROR = 1
 EXIT_INTERRUPTED = 130
@@ -38,11 +38,16 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
                         help="level of detail driven by the blur (default: on)")
     parser.add_argument("--lod-bias", type=float,
                         help="LOD blur allowed, as a fraction of the blur variance (default 0.25)")
+    parser.add_argument("--depth-range-scale", type=float,
+                        help="multiplies each splat's same-surface depth range (default 1)")
+    parser.add_argument("--accumulation-precision", choices=ACCUMULATION_PRECISIONS,
+                        help="storage of the layers' colour and coverage sums (default float32)")
 
 
 def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
-            "samples", "layers", "prefilter_variance", "lod", "lod_bias")
+            "samples", "layers", "prefilter_variance", "lod", "lod_bias", "depth_range_scale",
+            "accumulation_precision")
     return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
 
 

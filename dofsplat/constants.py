@@ -52,6 +52,12 @@ LAYERS_PER_PASS = 4
 DEFAULT_LAYER_CAP = 4
 #: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
 EMPTY_COVERAGE = 1e-4
+#: Clear value of a layer's visibility bound (view depth / depth_scale): no bound at the pixel.
+EMPTY_DEPTH = 1.0
+#: Largest bound a fragment writes (the float32 just below EMPTY_DEPTH): a far end beyond it,
+#: from a huge same-surface range, still bounds its layer, so any epsilon merges surfaces
+#: rather than leaving the layer empty.
+LARGEST_BOUND = 1.0 - 2.0**-24
 #: Single-layer resolve: coverage at and above which a pixel is fully opaque (the classic EWA
 #: resolve); below it the surface colour is blended over the background in proportion, so the
 #: silhouette against the empty background stays anti-aliased. 0.25 is about the coverage at the
@@ -102,6 +108,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "RANGE_FRINGE_SIGMAS": RANGE_FRINGE_SIGMAS,
     "MAX_LAYERS": MAX_LAYERS,
     "EMPTY_COVERAGE": EMPTY_COVERAGE,
+    "LARGEST_BOUND": LARGEST_BOUND,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "MAX_LIGHTS": MAX_LIGHTS,

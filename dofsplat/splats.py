@@ -54,18 +54,26 @@ class SplatSet:
         return len(self.splats)
 
 
+#: Surfels per batch when building their records: keeps the float64 temporaries of the tangent
+#: frames at a few MB, in cache (10^7 surfels: 2.2 s instead of 3.6 s, and no 240 MB arrays).
+RECORD_BATCH = 1 << 18
+
+
 def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
     """Splat records for isotropic surfels."""
     out = np.zeros(len(surfels), SPLAT_DTYPE)
-    sigma = (SIGMA_PER_RADIUS * surfels.radius.astype(np.float64))[:, None]
-    t1, t2 = tangent_frame(surfels.normal)
-    out["position"] = surfels.position - anchor
-    out["axis_u"] = t1 * sigma
-    out["axis_v"] = t2 * sigma
-    out["color"] = surfels.color
-    out["opacity"] = (surfels.alpha * opacity)[:, None]
-    area = surfels.area if surfels.area is not None else np.zeros(len(surfels))
-    out["area"] = area[:, None]
+    for start in range(0, len(surfels), RECORD_BATCH):
+        part = slice(start, start + RECORD_BATCH)
+        rows = out[part]  # a view: filling its fields fills ``out``
+        sigma = (SIGMA_PER_RADIUS * surfels.radius[part].astype(np.float64))[:, None]
+        t1, t2 = tangent_frame(surfels.normal[part])
+        rows["position"] = surfels.position[part] - anchor
+        rows["axis_u"] = t1 * sigma
+        rows["axis_v"] = t2 * sigma
+        rows["color"] = surfels.color[part]
+        rows["opacity"] = (surfels.alpha[part] * opacity)[:, None]
+        if surfels.area is not None:
+            rows["area"] = surfels.area[part, None]
     return out
 
 
@@ -98,5 +106,8 @@ def scene_splats(scene: Scene, lod: bool | None = None) -> SplatSet:
             parts.append(surfel_splats(model.surfels, anchor, model.opacity))
         ranges.append(ModelRange(first, len(parts[-1]), model, h))
         first += len(parts[-1])
-    splats = np.concatenate(parts) if parts else np.zeros(0, SPLAT_DTYPE)
+    if len(parts) == 1:
+        splats = parts[0]  # no copy of a single model's records (600 MB at 10^7 surfels)
+    else:
+        splats = np.concatenate(parts) if parts else np.zeros(0, SPLAT_DTYPE)
     return SplatSet(anchor, splats, ranges)

@@ -1,15 +1,15 @@
 // Accumulation pass (NumPy twin: dofsplat.reference.passes.accumulation_pass, per layer): once
 // the visibility passes have bounded a group of up to LAYERS_PER_PASS layers, one draw assigns
 // each fragment to the first layer whose bound its near end (depth - range) does not pass, and
-// adds (rho c, rho) and (rho depth, rho opacity, rho range) to that layer's pair of targets with
-// additive blending (zero to the others). One pass per group instead of one per layer: each
-// fragment is rasterised and shaded once.
+// adds (rho c, rho) and (rho depth, rho opacity, rho range, rho) to that layer's pair of targets
+// with additive blending (zero to the others). One pass per group instead of one per layer: each
+// fragment is rasterised and shaded once. The first target may be float16
+// (render.accumulation_precision); the second is always float32 and carries its own rho, so that
+// mean depths, ranges and opacities never divide by a half-precision sum.
 #include "common.glsl"
 #include "splat_fragment.glsl"
 
-#if LAYERS_PER_PASS > 1
 uniform sampler2D layer_bound[LAYERS_PER_PASS];  // the visibility bounds of this group's layers
-#endif
 
 layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 
@@ -19,21 +19,15 @@ void main() {
     float depth = fragment_view_depth();
     float near_end = (depth - fs_depth_range) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
-#if LAYERS_PER_PASS > 1
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     int layer = -1;
     for (int i = LAYERS_PER_PASS - 1; i >= 0; --i) {
         if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
     }
     if (layer < 0) discard;  // behind the last layer peeled
-#else
-    // A group of one layer tests its bound with the depth test (LEQUAL, no depth writes).
-    const int layer = 0;
-    gl_FragDepth = near_end;
-#endif
     float rho = fs_amplitude * exp(-0.5 * r2);
     vec4 color_weight = vec4(rho * fs_color, rho);
-    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, 0.0);
+    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, rho);
     for (int i = 0; i < LAYERS_PER_PASS; ++i) {
         out_layers[2 * i] = i == layer ? color_weight : vec4(0.0);
         out_layers[2 * i + 1] = i == layer ? depth_opacity_range : vec4(0.0);

@@ -18,6 +18,7 @@ uniform float coc_per_inverse_depth;  // eta * aperture radius: R(z) = this * |1
 uniform float inverse_focus;
 uniform float kappa;
 uniform float prefilter_variance;
+uniform float depth_range_scale;  // the user's scale of the same-surface range (epsilon)
 uniform bool two_sided;
 
 // Per-surfel Phong (shading 1) or the surfel colour as is (shading 0).
@@ -115,9 +116,10 @@ void main() {
                  + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
     float cos_theta = max(facing, 1e-6);
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
-    vs_depth_range = clamp(RANGE_TAN_FACTOR * extent * tan_theta,
-                           RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent)
-                   + RANGE_COC_FACTOR * coc_px * zc / eta;
+    float depth_range = clamp(RANGE_TAN_FACTOR * extent * tan_theta,
+                              RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent)
+                      + RANGE_COC_FACTOR * coc_px * zc / eta;
+    vs_depth_range = depth_range_scale * depth_range;
 
     vs_color = shade(normal, to_eye);
     vs_opacity = in_opacity;

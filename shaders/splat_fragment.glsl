@@ -10,7 +10,7 @@ flat in vec3 fs_eye_position;
 flat in vec3 fs_eye_axis_u;
 flat in vec3 fs_eye_axis_v;
 
-uniform float depth_scale;  // view depth / depth_scale is what the depth buffer holds
+uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
 #ifdef PEEL
 uniform sampler2D previous_layer_depth;  // what earlier layers took (their visibility bound)
 #endif

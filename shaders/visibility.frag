@@ -1,7 +1,9 @@
-// Visibility pass of one layer (NumPy twin: dofsplat.reference.passes.visibility_pass): the depth
-// buffer keeps, per pixel, the nearest far end (depth + range) of the fragments not taken by
-// earlier layers. That far end bounds the layer: fragments whose near end lies in front of it
-// belong to the same surface.
+// Visibility pass of one layer (NumPy twin: dofsplat.reference.passes.visibility_pass): the bound
+// target keeps, per pixel, the nearest far end (depth + range) of the fragments not taken by
+// earlier layers (MIN blending into R32F, cleared to 1: no bound). That far end bounds the layer:
+// fragments whose near end lies in front of it belong to the same surface. A float32 target, not a
+// 24-bit depth buffer: its step of depth_scale / 2^24 (2.4e-4 scene units at far = 1000) would
+// swamp small same-surface ranges, where float32 keeps the bound to ~1e-7 of the depth.
 // With a single layer (an opaque view without CoC blur) only the splats' discs bound the layer,
 // as in classic visibility splatting: the anti-aliasing fringe of a silhouette then blends with
 // whatever lies behind it instead of hiding it (no dark rings). With several layers every
@@ -11,10 +13,13 @@
 
 uniform bool bound_by_discs_only;
 
+layout(location = 0) out float out_bound;
+
 void main() {
     float r2 = splat_radius2();
     if (!(bound_by_discs_only ? inside_disc(r2) : inside_cutoff(r2))) discard;
     float depth = fragment_view_depth();
     if (taken_by_earlier_layer((depth - fs_depth_range) / depth_scale)) discard;
-    gl_FragDepth = (depth + fs_depth_range) / depth_scale;
+    // Clamped below the clear value: a far end past it (a huge range) still bounds the layer.
+    out_bound = min((depth + fs_depth_range) / depth_scale, LARGEST_BOUND);
 }

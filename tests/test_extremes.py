@@ -2,15 +2,27 @@
 behaviour, on the GPU and (where it is cheap) in the NumPy reference."""
 
 import dataclasses
+import functools
 import math
+import resource
+import time
 
 import numpy as np
 import pytest
-from conftest import CARD_OVER_WALL, make_scene
+from conftest import CARD_OVER_WALL, make_scene, psnr
+from scipy.ndimage import binary_erosion
 
-from dofsplat.reference import render_reference
-from dofsplat.scene import Model
-from dofsplat.scene.camera import Lens
+from dofsplat.cli import main as cli_main
+from dofsplat.constants import DEFAULT_LAYER_CAP
+from dofsplat.errors import DofsplatError
+from dofsplat.gl import renderer as renderer_module
+from dofsplat.gl.passes import SplatGeometry
+from dofsplat.reference import rasterize, render_reference, render_view
+from dofsplat.reference.render import screen_splats
+from dofsplat.scene import Model, RenderSettings, Scene
+from dofsplat.scene.camera import Camera, Lens
+from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+from dofsplat.splats import scene_splats
 from dofsplat.surfels import Surfels
 
 
@@ -155,3 +167,247 @@ def test_zero_and_one_surfel(renderer, count):
             background = np.broadcast_to(scene.render.background, image[..., :3].shape)
             np.testing.assert_allclose(image[..., :3], background, atol=1e-6)
             assert renderer.stats["splats"] == 0
+
+
+# --- epsilon: the same-surface depth range (render.depth_range_scale) -------------------------
+
+#: A sphere alone (nothing behind it), 64x48: its disc on screen is a receding surface, r = 17 px.
+SPHERE = {
+    "camera": {"position": [0.0, 0.0, 2.0], "look_at": [0.0, 0.0, 0.0], "fov_y": 40.0,
+               "width": 64, "height": 48},
+    "model": [{"shape": "sphere", "radius": 0.5, "spacing": 0.02, "pattern": "checker",
+               "color": [0.9, 0.3, 0.2], "color2": [0.2, 0.3, 0.9]}],
+}
+BLURRED = {"aperture_radius": 0.1, "focus_distance": 2.0}
+
+
+def _matches_reference(renderer, scene):
+    """The GPU image (rows top to bottom), checked against the NumPy reference with the image
+    tolerances of tests/test_twin.py."""
+    frame = renderer.frames(scene)[0]
+    gpu = renderer.view_layers(scene, frame).image
+    err = np.abs(gpu - render_view(scene, scene_splats(scene), frame).image).max(axis=2)
+    assert np.mean(err < 2e-3) > 0.99 and err.max() < 0.1, (np.mean(err < 2e-3), err.max())
+    return np.flipud(gpu).astype(np.float32)
+
+
+@pytest.mark.parametrize("lens", [{}, BLURRED], ids=["pinhole", "blurred"])
+def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens):
+    """epsilon far below the depth spread of neighbouring splats (scale 1e-3: ~3e-5 scene units
+    against ~1e-2 between neighbours on the sphere's flanks) keeps in each layer only the
+    fragments within 2 epsilon of the nearest one: a sliver of the coverage, too thin to be
+    merged with the next. Pinhole (one layer, bounded by the discs): where a sliver stays under
+    OPAQUE_COVERAGE the background shows through, mean coverage inside the sphere 1.00 -> 0.77.
+    Blurred (four layers, bounded by every fragment, fringes included): the layers run out on
+    fringe slivers and the sphere nearly vanishes, 0.995 -> 0.04. Finite throughout, and the
+    GPU agrees with the reference (the layer bounds are float32, see visibility.frag)."""
+    scene = dataclasses.replace(make_scene(SPHERE), lens=Lens(**lens))
+    yy, xx = np.mgrid[0:48, 0:64]
+    inside = np.hypot(xx + 0.5 - 32, yy + 0.5 - 24) < 12
+    default = _finite(_matches_reference(renderer, scene))
+    tiny = _finite(_matches_reference(renderer, apply_overrides(scene, depth_range_scale=1e-3)))
+    assert default[inside, 3].mean() > 0.99
+    if lens:
+        assert tiny[inside, 3].mean() < 0.2
+        renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
+        assert renderer.stats["layers"] == DEFAULT_LAYER_CAP  # every layer spent on slivers
+    else:
+        assert 0.5 < tiny[inside, 3].mean() < 0.9
+
+
+@pytest.mark.parametrize("lens", [{}, BLURRED], ids=["pinhole", "blurred"])
+def test_huge_depth_range_merges_the_card_with_the_wall(renderer, lens):
+    """epsilon far above the 1-unit gap between the card and the wall (scale 1e3: ~30 units)
+    puts both into one layer: where they overlap the pixel is the sum rho-weighted mean of the
+    two surfaces, sum(rho c) / sum(rho) over both, about the average of their colours (each
+    covers the pixel with sum rho ~ 1), instead of the card occluding the wall. Measured: that
+    mean to 1e-6, the plain average of the card alone and the wall alone to 0.01, the card
+    alone off by up to 0.34; the blurred card's fringe is no longer a layer of its own."""
+    scene = _small(**lens)
+    card = dataclasses.replace(scene, models=scene.models[:1])
+    wall = dataclasses.replace(scene, models=scene.models[1:])
+    card_alone, wall_alone = renderer.render(card), renderer.render(wall)
+    inside = binary_erosion(card_alone[..., 3] > 0.95, iterations=3)  # 3 px inside the card
+    assert inside.sum() > 200
+
+    default = _finite(_matches_reference(renderer, scene))
+    assert np.abs(default[inside, :3] - card_alone[inside, :3]).max() < 0.01  # the card occludes
+
+    huge = apply_overrides(scene, depth_range_scale=1e3)
+    merged = _finite(_matches_reference(renderer, huge))
+    renderer.render(huge)
+    assert renderer.stats["layers"] == 1
+    sums = []
+    for part in (card, wall):
+        part = apply_overrides(part, depth_range_scale=1e3)
+        sums.append(sum(renderer.view_layers(part, renderer.frames(part)[0]).color_weights))
+    both = np.flipud(sums[0] + sums[1])[inside]
+    assert np.abs(merged[inside, :3] - both[:, :3] / both[:, 3:]).max() < 1e-4
+    average = 0.5 * (card_alone[inside, :3] + wall_alone[inside, :3])
+    assert np.abs(merged[inside, :3] - average).max() < 0.02
+    assert np.abs(merged[inside, :3] - card_alone[inside, :3]).max() > 0.2
+    assert merged[inside, 3].min() > 0.99
+    # A range beyond the depth bounds' reach (4 far) merges the same, rather than losing the layer.
+    beyond = _finite(_matches_reference(renderer, apply_overrides(scene, depth_range_scale=1e9)))
+    assert np.abs(beyond - merged).max() < 1e-5
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, math.inf, math.nan])
+def test_depth_range_scale_must_be_finite_and_positive(tmp_path, capsys, value):
+    """0 (no range: nothing is one surface), inf (everything is) and the like are refused with
+    one line naming the key, from a scene file, an override and the command line."""
+    text = "nan" if math.isnan(value) else "inf" if math.isinf(value) else repr(value)
+    data = {**CARD_OVER_WALL, "render": {"depth_range_scale": value}}
+    with pytest.raises(DofsplatError, match=r"'render\.depth_range_scale' must be"):
+        make_scene(data)
+    with pytest.raises(DofsplatError, match=r"'depth_range_scale' must be"):
+        apply_overrides(_small(), depth_range_scale=value)
+    scene_file = tmp_path / "one.toml"
+    scene_file.write_text('[[model]]\nshape = "plane"\nspacing = 0.1\n')
+    out = tmp_path / "out.png"
+    code = cli_main(["render", str(scene_file), "-o", str(out), "--depth-range-scale", text])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code != 0 and not out.exists()
+    assert len(lines) == 1 and "'depth_range_scale' must be" in lines[0], lines
+
+
+# --- float16 vs float32 accumulation (render.accumulation_precision) -----------------------
+
+#: Unit roundoff of float16 under truncation, which is how llvmpipe rounds a blend result into an
+#: RGBA16F target (200 values summing to 5.08 accumulate to 4.89 there; round to nearest would
+#: give 5.10). GL leaves that rounding to the implementation; round to nearest has half of this.
+HALF_ROUNDOFF = 2.0**-10
+HALF_SCENES = {
+    "card pinhole": {},
+    "card blurred": {"lens": Lens(aperture_radius=0.1, focus_distance=2.0)},
+    "card blurred near": {"lens": Lens(aperture_radius=0.15, focus_distance=3.0)},
+    "default scene": {"path": DEFAULT_SCENE_PATH},
+}
+
+
+@pytest.mark.parametrize("name", HALF_SCENES)
+def test_float16_accumulation_stays_within_half_precision_of_float32(renderer, name):
+    """float16 stores the layers' (sum rho c, sum rho) in RGBA16F instead of RGBA32F; the
+    (sum rho z, sum rho opacity, sum rho range, sum rho) target stays float32, so the layer
+    structure (bounds, presence, merges, mean depths) is bit-identical and only colour and
+    coverage round. GPU float16 is compared with GPU float32 (the same fragments, so the
+    difference is the storage alone; the reference, exact sums, cannot model a rounding GL
+    leaves to the implementation). A pixel that sums n fragments has each sum within
+    gamma_n = n u / (1 - n u) of its exact value (u = HALF_ROUNDOFF), its colour ratio within
+    2 gamma_n and its coverage within gamma_n: |difference| <= 3 gamma_n per pixel, n counted
+    over the pixel's fragments in all layers (the reference's rasteriser). Measured: at most
+    0.6 gamma_n with u = 2^-11 (0.3 of this bound), 53-66 dB PSNR, largest difference 0.033 on
+    the default scene (160x120, up to 626 fragments a pixel), 0.003-0.006 on the cards."""
+    case = HALF_SCENES[name]
+    if "path" in case:
+        scene = apply_overrides(load_scene(case["path"]), width=160, height=120)
+    else:
+        scene = dataclasses.replace(make_scene(CARD_OVER_WALL), lens=case.get("lens", Lens()))
+    half = apply_overrides(scene, accumulation_precision="float16")
+    frame = renderer.frames(scene)[0]
+    full_view, half_view = renderer.view_layers(scene, frame), renderer.view_layers(half, frame)
+    assert len(half_view.layer_depths) == len(full_view.layer_depths)
+    for name_ in ("layer_depths", "depth_opacity_ranges"):
+        for a, b in zip(getattr(full_view, name_), getattr(half_view, name_), strict=True):
+            assert np.array_equal(a, b), name_
+    full, half_image = full_view.image, _finite(half_view.image)
+    assert psnr(full, half_image) > 40.0
+
+    frags = rasterize(screen_splats(scene_splats(scene), frame), frame)
+    n = np.bincount(frags.pixel, minlength=frame.width * frame.height)
+    n = n.reshape(frame.height, frame.width)
+    assert n.max() * HALF_ROUNDOFF < 1  # the bound below means something
+    gamma = n * HALF_ROUNDOFF / (1 - n * HALF_ROUNDOFF)
+    err = np.abs(full - half_image).max(axis=2)
+    assert np.all(err <= 3 * gamma + 1e-6), float((err - 3 * gamma).max())
+
+
+def test_float16_loses_a_faint_veil_of_tiny_fragments_without_blow_up(renderer):
+    """float16's limit: a blend result truncates below 2^-10 of the running sum, and a fragment
+    under its smallest step (6e-8) adds nothing at all. An enormous blur (CoC 600 px over a 24 px
+    view) without LOD spreads 10^4 splats into fragments of rho ~3e-8 that float32 sums to a
+    veil of coverage 2.7e-4; in float16 every sum stays 0 while the float32 target still counts
+    the pixel as covered, and the resolve shows nothing there rather than dividing 0 by 0. At a
+    CoC of 371 px the float16 veil is 0.00012 against 0.00072. (With LOD, 49 coarse nodes carry
+    the same coverage in 200x larger fragments, which float16 keeps to 1 %.)"""
+    plane = _plane_model(z=0.0, size=1.0, spacing=0.01)
+    scene = apply_overrides(_scene_of(plane, aperture_radius=48.5), width=24, height=18, lod=False)
+    veil = _finite(renderer.render(scene))
+    assert 1e-4 < veil[..., 3].max() < 1e-3
+    half = apply_overrides(scene, accumulation_precision="float16")
+    view = renderer.view_layers(half, renderer.frames(half)[0])
+    assert all(cw[..., 3].max() == 0.0 for cw in view.color_weights)
+    assert any(dor[..., 3].min() > 1e-4 for dor in view.depth_opacity_ranges)
+    assert _finite(np.flipud(view.image).astype(np.float32))[..., 3].max() == 0.0
+
+
+# --- 10^7 surfels --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("lod", [False, True], ids=["level 0", "LOD"])
+def test_splats_split_over_several_buffers_render_the_same(renderer, monkeypatch, lod):
+    """Past MAX_BUFFER_BYTES (2 GiB: llvmpipe crashes fetching a vertex beyond it) the records
+    are split over several GL buffers, each drawn with its share of the draw list. With buffers
+    of ~100 records (dozens of them, both models split across buffers) every pass gives the
+    same result as one buffer: the blurred view with its layers, accum's lens samples, and
+    the setup stage's captured outputs."""
+    scene = apply_overrides(_small(aperture_radius=0.1, focus_distance=2.0), lod=lod)
+    whole = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
+    whole_setup = renderer.setup(scene, renderer.frames(scene)[0])
+    renderer.release()
+    small = functools.partial(SplatGeometry, max_buffer_bytes=100 * 60 + 7)
+    monkeypatch.setattr(renderer_module, "SplatGeometry", small)
+    try:
+        split = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
+        assert renderer._geometry.chunks > 40
+        split_setup = renderer.setup(scene, renderer.frames(scene)[0])
+    finally:
+        renderer.release()  # the next test uploads into the usual single buffer again
+    for method, image in whole.items():
+        np.testing.assert_array_equal(split[method], image, err_msg=method)
+    for name in ("center_px", "amplitude", "depth_range", "visible"):
+        np.testing.assert_array_equal(getattr(split_setup, name), getattr(whole_setup, name))
+
+
+def test_ten_million_surfels_render_without_crash(renderer):
+    """10^7 surfels: a 3163 x 3163 grid plane that fills a 64 x 48 view, LOD off, its area
+    weights the grid's own (spacing^2, a partition of unity: dofsplat.surfels.area_weights'
+    16-neighbour iteration would take longer than the render). The frame is covered (alpha 1
+    everywhere) in the plane's colour. What 10^7 needs and costs here (llvmpipe, 2 cores):
+    records and GL buffers stay below 2 GiB each (MAX_BUFFER_BYTES; 600 MB at 10^7, a second
+    buffer past 3.6e7 splats); records are built in batches and the statistics read the
+    positions in batches, so the peak is the data itself, 0.6 GB of surfels, 0.6 GB of records
+    and llvmpipe's 0.6 GB copy, plus ~2 GB that llvmpipe holds binning the frame's 2 x 10^7
+    triangles: ~4 GB peak resident in a fresh process, 25-45 s for this test (the frame
+    13-27 s, two passes of 7e7 fragments). With LOD the hierarchy build adds 31 s and a
+    5.4 GB peak (1.33e7 nodes) the first time, then reloads from its cache."""
+    side = 3163
+    spacing = 2.0 / side
+    grid = (np.arange(side) + 0.5) * spacing - 1.0
+    position = np.zeros((side * side, 3))
+    position[:, 0] = np.tile(grid, side)
+    position[:, 1] = np.repeat(grid, side)
+    count = len(position)
+    normal = np.zeros((count, 3), np.float32)
+    normal[:, 2] = 1.0
+    surfels = Surfels(position, normal, np.full(count, spacing), np.full((count, 3), 0.6),
+                      area=np.full(count, spacing**2))
+    del position, normal
+    scene = Scene(camera=Camera(position=(0.0, 0.0, 2.0), look_at=(0.0, 0.0, 0.0), width=64,
+                                height=48),
+                  render=RenderSettings(lod=False), models=[Model("plane", surfels)])
+    start = time.perf_counter()
+    try:
+        image = _finite(renderer.render(scene))
+        stats = dict(renderer.stats)
+    finally:
+        renderer.release()  # 1.8 GB of splats and GL buffers are not kept for later tests
+    elapsed = time.perf_counter() - start
+    peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB -> GiB
+    print(f"10^7 surfels: {elapsed:.1f} s, frame {stats['frame_ms'] / 1e3:.1f} s, "
+          f"peak resident {peak_gb:.2f} GiB")
+    assert stats["surfels"] == stats["splats"] == count >= 10**7
+    assert image[..., 3].min() > 0.999
+    np.testing.assert_allclose(image[..., :3], 0.6, atol=1e-3)
+    assert peak_gb < 8.0
+

@@ -2,12 +2,13 @@
 ``dofsplat.reference`` (setup -> splat_setup, visibility -> visibility_pass, accumulation ->
 accumulation_pass, resolve -> resolve_pass)."""
 
+import itertools
 from dataclasses import dataclass
 
 import moderngl
 import numpy as np
 
-from dofsplat.constants import MAX_LAYERS
+from dofsplat.constants import EMPTY_DEPTH, MAX_LAYERS
 from dofsplat.frame import Frame
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.reference.setup import ScreenSplats
@@ -50,6 +51,7 @@ def frame_uniforms(frame: Frame) -> dict[str, object]:
         "inverse_focus": frame.inverse_focus,
         "kappa": frame.kappa,
         "prefilter_variance": frame.prefilter_variance,
+        "depth_range_scale": frame.depth_range_scale,
         "shading": frame.shading,
         "ambient": frame.ambient,
         "light_count": int(np.count_nonzero(frame.light_color.any(axis=1))),
@@ -63,47 +65,90 @@ def material_uniforms(model: Model) -> dict[str, object]:
     return {"two_sided": model.two_sided, "specular": model.specular, "shininess": model.shininess}
 
 
-class SplatGeometry:
-    """The scene's splat records (every LOD level), resident on the GPU, and the per-frame index
-    buffer of the records a view draws: a frame uploads only the indices."""
+#: Largest GL buffer made, in bytes. llvmpipe fetches vertex attributes with 32-bit offsets:
+#: drawing a record that lies beyond 2 GiB into its buffer crashed the process (a segfault in
+#: Mesa 22.3, 4e7 records of 60 bytes). GL has no query for such a limit, so the records are
+#: split into buffers below it (one buffer up to ~3.5e7 splats).
+MAX_BUFFER_BYTES = 2**31 - 1
 
-    def __init__(self, ctx: moderngl.Context, records: np.ndarray) -> None:
+
+class SplatGeometry:
+    """The scene's splat records (every LOD level), resident on the GPU in chunks of at most
+    ``max_buffer_bytes`` each, and per chunk the index buffer of the records a view draws
+    from it: a frame uploads only the indices.
+
+    Positions in the draw list map to chunks because a draw list is ascending (models in
+    record order, each model's nodes in index order): chunk k draws the slice
+    ``index_bounds[k] : index_bounds[k + 1]`` of it.
+    """
+
+    def __init__(self, ctx: moderngl.Context, records: np.ndarray,
+                 max_buffer_bytes: int = MAX_BUFFER_BYTES) -> None:
         self.ctx = ctx
         self.count = len(records)
-        # A zero-size buffer is invalid in GL: keep one dummy record for empty scenes.
-        data = records.tobytes() if self.count else bytes(records.dtype.itemsize)
-        self.buffer = ctx.buffer(data)
-        self.index_buffer = ctx.buffer(reserve=4 * max(self.count, 1))
-        self._arrays: dict[tuple[int, bool], moderngl.VertexArray] = {}
+        per_chunk = max(1, max_buffer_bytes // records.dtype.itemsize)
+        self.record_bounds = [*range(0, self.count, per_chunk), self.count]
+        if self.count == 0:  # a zero-size buffer is invalid in GL: one chunk, one dummy record
+            self.record_bounds = [0, 0]
+        chunks = list(itertools.pairwise(self.record_bounds))
+        data = records if self.count else np.zeros(1, records.dtype)
+        # Buffers are filled from the array itself, not from a bytes copy of it (600 MB at 10^7).
+        self.buffers = [ctx.buffer(data[lo:max(hi, lo + 1)]) for lo, hi in chunks]
+        self.index_buffers = [ctx.buffer(reserve=4 * max(hi - lo, 1)) for lo, hi in chunks]
+        self.index_bounds = [0] * len(self.record_bounds)
+        self._arrays: dict[tuple[int, int, bool], moderngl.VertexArray] = {}
+
+    @property
+    def chunks(self) -> int:
+        return len(self.buffers)
 
     def set_indices(self, indices: np.ndarray) -> None:
-        self.index_buffer.write(np.ascontiguousarray(indices, np.uint32).tobytes())
+        """Upload a draw list: ascending record indices."""
+        indices = np.ascontiguousarray(indices, np.uint32)
+        if self.chunks > 1 and np.any(indices[1:] <= indices[:-1]):
+            raise ValueError("a draw list over several splat buffers must be ascending")
+        self.index_bounds = [int(i) for i in np.searchsorted(indices, self.record_bounds)]
+        self.index_bounds[-1] = len(indices)
+        for k, buffer in enumerate(self.index_buffers):
+            lo, hi = self.index_bounds[k], self.index_bounds[k + 1]
+            if hi > lo:
+                buffer.write(indices[lo:hi] - np.uint32(self.record_bounds[k]))
 
-    def vertex_array(self, program: moderngl.Program, indexed: bool = True):
-        key = (id(program), indexed)
+    def pieces(self, first: int, count: int, indexed: bool = True):
+        """(chunk, first, count) of each chunk's share of positions first .. first + count - 1
+        of the draw list (``indexed``) or of the records."""
+        bounds = self.index_bounds if indexed else self.record_bounds
+        for k in range(self.chunks):
+            lo, hi = max(first, bounds[k]), min(first + count, bounds[k + 1])
+            if hi > lo:
+                yield k, lo - bounds[k], hi - lo
+
+    def vertex_array(self, program: moderngl.Program, chunk: int, indexed: bool = True):
+        key = (id(program), chunk, indexed)
         if key not in self._arrays:
             self._arrays[key] = self.ctx.vertex_array(
-                program, [(self.buffer, SPLAT_FORMAT, *SPLAT_ATTRIBUTES)],
-                index_buffer=self.index_buffer if indexed else None, index_element_size=4,
-                skip_errors=True,
+                program, [(self.buffers[chunk], SPLAT_FORMAT, *SPLAT_ATTRIBUTES)],
+                index_buffer=self.index_buffers[chunk] if indexed else None,
+                index_element_size=4, skip_errors=True,
             )
         return self._arrays[key]
 
     def release(self) -> None:
         for vao in self._arrays.values():
             vao.release()
-        self.buffer.release()
-        self.index_buffer.release()
+        for buffer in (*self.buffers, *self.index_buffers):
+            buffer.release()
 
 
 def draw_splats(program, geometry: SplatGeometry, frame_values: dict, ranges) -> None:
-    """Draw every model's share of the index buffer with its material uniforms."""
+    """Draw every model's share of the draw list with its material uniforms."""
     set_uniforms(program, frame_values)
-    vao = geometry.vertex_array(program)
     for r in ranges:
         if r.count:
             set_uniforms(program, material_uniforms(r.model))
-            vao.render(moderngl.POINTS, vertices=r.count, first=r.first)
+            for chunk, first, count in geometry.pieces(r.first, r.count):
+                geometry.vertex_array(program, chunk).render(moderngl.POINTS, vertices=count,
+                                                             first=first)
 
 
 class SetupPass:
@@ -118,15 +163,22 @@ class SetupPass:
 
     def run(self, geometry: SplatGeometry, frame: Frame, ranges) -> ScreenSplats:
         floats = sum(w for _, w in SETUP_VARYINGS)
-        out = self.ctx.buffer(reserve=max(geometry.count, 1) * floats * 4)
+        # The captured outputs go through one buffer below MAX_BUFFER_BYTES, batch by batch.
+        per_batch = min(max(geometry.count, 1), MAX_BUFFER_BYTES // (floats * 4))
+        out = self.ctx.buffer(reserve=per_batch * floats * 4)
+        rows = np.empty((geometry.count, floats), np.float32)
         set_uniforms(self.program, frame_uniforms(frame))
         self.framebuffer.use()
-        vao = geometry.vertex_array(self.program, indexed=False)
         for r in ranges:
             set_uniforms(self.program, material_uniforms(r.model))
-            vao.transform(out, moderngl.POINTS, vertices=r.count, first=r.first,
-                          buffer_offset=r.first * floats * 4)
-        rows = np.frombuffer(out.read(), np.float32).reshape(-1, floats)[: geometry.count]
+            for chunk, first, count in geometry.pieces(r.first, r.count, indexed=False):
+                vao = geometry.vertex_array(self.program, chunk, indexed=False)
+                for start in range(first, first + count, per_batch):
+                    n = min(per_batch, first + count - start)
+                    vao.transform(out, moderngl.POINTS, vertices=n, first=start)
+                    row = geometry.record_bounds[chunk] + start
+                    rows[row:row + n] = np.frombuffer(out.read(size=n * floats * 4),
+                                                      np.float32).reshape(n, floats)
         out.release()
         fields, col = {}, 0
         for name, width in SETUP_VARYINGS:
@@ -139,18 +191,28 @@ class SetupPass:
 
 @dataclass
 class LayerTarget:
-    depth: moderngl.Texture  # the visibility bound, view depth / depth_scale
-    color_weight: moderngl.Texture  # (sum rho c, sum rho)
-    depth_opacity_range: moderngl.Texture  # (sum rho z, sum rho opacity, sum rho range, 0)
+    depth: moderngl.Texture  # R32F: the visibility bound, view depth / depth_scale
+    color_weight: moderngl.Texture  # (sum rho c, sum rho), RGBA32F or RGBA16F
+    depth_opacity_range: moderngl.Texture  # RGBA32F (sum rho z, sum rho opacity, sum rho range,
+    #                                        sum rho): what the resolve's structure rests on
     visibility_fbo: moderngl.Framebuffer
 
 
-class LayerTargets:
-    """Render targets of up to MAX_LAYERS layers at one resolution, made on first use, and the
-    framebuffers that accumulate a group of consecutive layers at once."""
+#: render.accumulation_precision -> dtype of the (sum rho c, sum rho) targets. The other layer
+#: targets stay float32 whatever the setting: float16's 11-bit significand would put a mean depth
+#: off by ~5e-4 of itself (1 mm at 2 m), comparable to the same-surface ranges that decide which
+#: layers are one surface.
+COLOR_WEIGHT_DTYPES = {"float32": "f4", "float16": "f2"}
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int]) -> None:
-        self.ctx, self.size = ctx, size
+
+class LayerTargets:
+    """Render targets of up to MAX_LAYERS layers at one resolution and accumulation precision
+    (a key of COLOR_WEIGHT_DTYPES), made on first use, and the framebuffers that accumulate a
+    group of consecutive layers at once."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int],
+                 precision: str = "float32") -> None:
+        self.ctx, self.size, self.precision = ctx, size, precision
         self.layers: list[LayerTarget] = []
         self._groups: dict[tuple[int, int], moderngl.Framebuffer] = {}
 
@@ -161,26 +223,23 @@ class LayerTargets:
 
     def _make(self) -> LayerTarget:
         ctx, size = self.ctx, self.size
-        depth = ctx.depth_texture(size)
-        depth.compare_func = ""  # sampled as plain floats by the later passes
-        cw = ctx.texture(size, 4, dtype="f4")
+        # The bound is a float32 colour target (MIN blending), not a depth buffer: moderngl's
+        # depth textures are 24-bit fixed point (see visibility.frag).
+        bound = ctx.texture(size, 1, dtype="f4")
+        cw = ctx.texture(size, 4, dtype=COLOR_WEIGHT_DTYPES[self.precision])
         dor = ctx.texture(size, 4, dtype="f4")
-        for tex in (depth, cw, dor):
+        for tex in (bound, cw, dor):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        return LayerTarget(depth, cw, dor, ctx.framebuffer(depth_attachment=depth))
+        return LayerTarget(bound, cw, dor, ctx.framebuffer([bound]))
 
     def accumulation_fbo(self, first: int, count: int) -> moderngl.Framebuffer:
-        """Colour attachments (cw, dor) of layers first .. first + count - 1; a group of one
-        layer also gets its bound as the depth attachment, for the depth test."""
+        """Colour attachments (cw, dor) of layers first .. first + count - 1."""
         key = (first, count)
         if key not in self._groups:
             layers = [self[i] for i in range(first, first + count)]
             attachments = [t for layer in layers for t in (layer.color_weight,
                                                            layer.depth_opacity_range)]
-            depth = layers[0].depth if count == 1 else None
-            fbo = self.ctx.framebuffer(attachments, depth)
-            fbo.depth_mask = False  # the bound is tested, never written
-            self._groups[key] = fbo
+            self._groups[key] = self.ctx.framebuffer(attachments)
         return self._groups[key]
 
     def release(self) -> None:
@@ -221,16 +280,18 @@ class LayerPasses:
         ctx = self.ctx
         program = self._program("visibility.frag", previous is not None)
         target.visibility_fbo.use()
-        target.visibility_fbo.clear(depth=1.0)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.BLEND)
-        ctx.depth_func = "<"
+        target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_equation = moderngl.MIN  # the nearest far end per pixel
         if previous is not None:
             previous.depth.use(location=0)
         set_uniforms(program, {"previous_layer_depth": 0,
                                "bound_by_discs_only": bound_by_discs_only})
         with self.query:
             draw_splats(program, geometry, frame_values, ranges)
+        ctx.blend_equation = moderngl.FUNC_ADD
+        ctx.disable(moderngl.BLEND)
         return self.query.samples
 
     def accumulation(self, targets: LayerTargets, first: int, count: int,
@@ -241,15 +302,11 @@ class LayerPasses:
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
-        if count == 1:
-            ctx.enable(moderngl.DEPTH_TEST)
-            ctx.depth_func = "<="
-        else:
-            ctx.disable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.DEPTH_TEST)
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        for i in range(count if count > 1 else 0):  # a single layer uses the depth test
+        for i in range(count):
             targets[first + i].depth.use(location=i)
         if first > 0:
             targets[first - 1].depth.use(location=count)
@@ -295,9 +352,10 @@ class ResolvePass:
         return tex
 
 
-def read_texture(tex: moderngl.Texture, components: int = 4) -> np.ndarray:
-    """A float texture as an (H, W, C) array in GL orientation (row 0 at the bottom)."""
+def read_texture(tex: moderngl.Texture) -> np.ndarray:
+    """A float texture as a float32 (H, W, C) array, or (H, W) for one component, in GL
+    orientation (row 0 at the bottom)."""
     w, h = tex.size
-    if tex.depth:
-        return np.frombuffer(tex.read(), np.float32).reshape(h, w)
-    return np.frombuffer(tex.read(), np.float32).reshape(h, w, components)
+    shape = (h, w) if tex.components == 1 else (h, w, tex.components)
+    dtype = np.float16 if tex.dtype == "f2" else np.float32
+    return np.frombuffer(tex.read(), dtype).reshape(shape).astype(np.float32)

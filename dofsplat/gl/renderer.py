@@ -6,6 +6,7 @@ ground truth); "postfilter" is the pinhole view blurred in image space (the base
 """
 
 import functools
+import math
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -88,17 +89,20 @@ class Renderer:
         if key != self._scene_key:
             if self._geometry is not None:
                 self._geometry.release()
+            # The old splats go before the new ones are built (peak memory).
+            self._geometry = self._splat_set = self._last_draw = None
             self._splat_set = scene_splats(scene)
             self._level0_indices_uploaded = False
             self._geometry = SplatGeometry(self.ctx, self._splat_set.splats)
             self._scene_key = key
         return self._splat_set
 
-    def _layer_targets(self, size: tuple[int, int]) -> LayerTargets:
-        if self._targets is None or self._targets.size != size:
-            if self._targets is not None:
+    def _layer_targets(self, size: tuple[int, int], precision: str) -> LayerTargets:
+        current = self._targets
+        if current is None or (current.size, current.precision) != (size, precision):
+            if current is not None:
                 self._targets.release()
-            self._targets = LayerTargets(self.ctx, size)
+            self._targets = LayerTargets(self.ctx, size, precision)
         return self._targets
 
     # --- one view ----------------------------------------------------------------------------
@@ -114,7 +118,7 @@ class Renderer:
             self._level0_indices_uploaded = frame.lod_bias is None
         ranges = self._last_draw.ranges
         size = (frame.width, frame.height)
-        targets = self._layer_targets(size)
+        targets = self._layer_targets(size, scene.render.accumulation_precision)
         values = frame_uniforms(frame)
         budget = layer_budget(scene, frame)
         used: list[LayerTarget] = []
@@ -220,29 +224,39 @@ class Renderer:
 
     @_on_own_context
     def release(self) -> None:
+        """Free the uploaded splats, their host copies and the layer targets (the programs
+        stay); the next render uploads again."""
         for obj in (self._geometry, self._targets):
             if obj is not None:
                 obj.release()
         self._geometry = self._targets = None
+        self._splat_set = self._last_draw = None
         self._scene_key = None
         self._level0_indices_uploaded = False
 
 
+#: Surfel centres per batch of the max-CoC statistic (bounded temporaries at 10^7 surfels).
+STATS_BATCH = 1 << 20
+
+
 def max_coc_in_view(splat_set: SplatSet, frame: Frame, scene: Scene) -> float:
     """The largest CoC radius (px) of the surfel centres (level 0; the coarser LOD nodes lie
-    among them) that project into the image."""
-    level0 = [splat_set.splats["position"][r.first : r.first + r.level0_count]
-              for r in splat_set.ranges]
-    if sum(len(p) for p in level0) == 0:
-        return 0.0
+    among them) that project into the image. The CoC grows monotonically away from the focus
+    plane on either side, so it is the larger of the nearest and the farthest such centre's."""
     m = frame.view_from_local
-    eye = np.concatenate(level0).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-    z = -eye[:, 2]
-    in_depth = (z >= scene.camera.near) & (z <= scene.camera.far)
-    z_safe = np.where(in_depth, z, 1.0)
-    px = eye[:, :2] / z_safe[:, None] * frame.eta
-    half = 0.5 * np.array([frame.width, frame.height])
-    in_view = in_depth & np.all(np.abs(px) <= half, axis=1)
-    if not in_view.any():
+    half_tan = 0.5 * np.array([frame.width, frame.height]) / frame.eta  # |x / z| inside the image
+    nearest, farthest = math.inf, -math.inf
+    for r in splat_set.ranges:
+        positions = splat_set.splats["position"][r.first : r.first + r.level0_count]
+        for start in range(0, len(positions), STATS_BATCH):
+            eye = positions[start : start + STATS_BATCH].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+            z = -eye[:, 2]
+            in_view = (z >= scene.camera.near) & (z <= scene.camera.far)
+            in_view &= np.all(np.abs(eye[:, :2]) <= half_tan * z[:, None], axis=1)
+            if in_view.any():
+                nearest = min(nearest, float(z[in_view].min()))
+                farthest = max(farthest, float(z[in_view].max()))
+    if nearest > farthest:
         return 0.0
-    return float(coc_radius_px(z[in_view], scene.camera, scene.lens).max())
+    depths = np.array([nearest, farthest])
+    return float(coc_radius_px(depths, scene.camera, scene.lens).max())

@@ -10,16 +10,15 @@ import numpy as np
 
 from dofsplat.constants import (
     EMPTY_COVERAGE,
+    EMPTY_DEPTH,
     KERNEL_CUTOFF_SIGMA,
+    LARGEST_BOUND,
     LAYER_MERGE_RANGES,
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
 )
 from dofsplat.frame import Frame
 from dofsplat.reference.setup import ScreenSplats
-
-#: The depth buffer's clear value: nothing there.
-EMPTY_DEPTH = 1.0
 
 
 @dataclass
@@ -89,7 +88,7 @@ def fragment_view_depth(screen: ScreenSplats, splat: np.ndarray, frag_px: np.nda
 
 def _near_far_ends(frags: Fragments, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
     near = np.clip((frags.view_depth - frags.depth_range) / frame.depth_scale, 0, 1)
-    far = np.clip((frags.view_depth + frags.depth_range) / frame.depth_scale, 0, 1)
+    far = np.clip((frags.view_depth + frags.depth_range) / frame.depth_scale, 0, LARGEST_BOUND)
     return near, far
 
 
@@ -116,8 +115,13 @@ def visibility_pass(frags: Fragments, frame: Frame, previous_layer_depth: np.nda
 def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
                       previous_layer_depth: np.ndarray | None,
                       layer_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sums of (rho c, rho) and (rho depth, rho opacity, rho range, 0) over the fragments of this
-    layer: not taken by an earlier layer, near end at or in front of the layer's bound."""
+    """Sums of (rho c, rho) and (rho depth, rho opacity, rho range, rho) over the fragments of
+    this layer: not taken by an earlier layer, near end at or in front of the layer's bound.
+
+    Exact (float64) whatever ``render.accumulation_precision`` says: GL leaves the rounding of
+    a float16 blend result to the implementation (llvmpipe truncates), so the reference holds
+    both precisions to the sums they approximate (tests/test_extremes.py bounds the difference).
+    """
     near, _ = _near_far_ends(frags, frame)
     keep = _not_taken(frags, near, previous_layer_depth)
     keep &= near <= layer_depth.ravel()[frags.pixel]
@@ -128,7 +132,7 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
     for channel, values in enumerate([*(rho[:, None] * screen.color[s]).T, rho]):
         color_weight[:, channel] = np.bincount(px, values, minlength=n)
     for channel, values in enumerate(
-        [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.depth_range[keep]]
+        [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.depth_range[keep], rho]
     ):
         depth_opacity_range[:, channel] = np.bincount(px, values, minlength=n)
     shape = (frame.height, frame.width, 4)
@@ -138,27 +142,31 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
                  frame: Frame, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
     """Normalise, merge layers of one surface, composite front to back over the background.
-    Returns (H, W, 4) RGBA in GL orientation; A is the total coverage 1 - transmittance."""
+    Colour and coverage come from ``color_weights``; presence, merging and the mean depth, range
+    and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in
+    resolve.frag. Returns (H, W, 4) RGBA in GL orientation; A is the total coverage
+    1 - transmittance."""
     shape = (frame.height, frame.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
     group_cw = np.zeros((*shape, 4))
-    group_dor = np.zeros((*shape, 3))
+    group_dor = np.zeros((*shape, 4))
 
     def composite(mask: np.ndarray) -> None:
         nonlocal composited, transmittance
         weight = np.where(mask, group_cw[..., 3], 1.0)
+        opacity = group_dor[..., 1] / np.where(mask, group_dor[..., 3], 1.0)
         coverage = weight / OPAQUE_COVERAGE if single_layer_resolve else weight
-        alpha = np.where(mask, np.clip(coverage, 0, 1) * group_dor[..., 1] / weight, 0.0)
-        color = group_cw[..., :3] / weight[..., None]
+        alpha = np.where(mask, np.clip(coverage, 0, 1) * opacity, 0.0)
+        color = group_cw[..., :3] / np.where(weight > 0, weight, 1.0)[..., None]
         composited = composited + (transmittance * alpha)[..., None] * color
         transmittance = transmittance * (1 - alpha)
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
-        present = cw[..., 3] >= EMPTY_COVERAGE
-        open_group = group_cw[..., 3] >= EMPTY_COVERAGE
-        w = np.where(present, cw[..., 3], 1.0)
-        gw = np.where(open_group, group_cw[..., 3], 1.0)
+        present = dor[..., 3] >= EMPTY_COVERAGE
+        open_group = group_dor[..., 3] >= EMPTY_COVERAGE
+        w = np.where(present, dor[..., 3], 1.0)
+        gw = np.where(open_group, group_dor[..., 3], 1.0)
         gap = dor[..., 0] / w - group_dor[..., 0] / gw
         same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
         close = present & open_group & ~same
@@ -166,7 +174,7 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         group_cw[close] = 0
         group_dor[close] = 0
         group_cw[present] += cw[present]
-        group_dor[present] += dor[present][:, :3]
-    composite(group_cw[..., 3] >= EMPTY_COVERAGE)
+        group_dor[present] += dor[present]
+    composite(group_dor[..., 3] >= EMPTY_COVERAGE)
     rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
     return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)

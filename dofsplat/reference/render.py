@@ -4,10 +4,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dofsplat.constants import EMPTY_DEPTH
 from dofsplat.frame import Frame
 from dofsplat.pipeline import draw_list, layer_budget, method_frames
 from dofsplat.reference.passes import (
-    EMPTY_DEPTH,
     accumulation_pass,
     rasterize,
     resolve_pass,

@@ -159,6 +159,7 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     depth_range = np.clip(
         RANGE_TAN_FACTOR * extent * tan_theta, RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent
     ) + RANGE_COC_FACTOR * coc_px * zc / frame.eta
+    depth_range *= frame.depth_range_scale
 
     return ScreenSplats(
         center_px=center,

@@ -11,6 +11,8 @@ from dofsplat.surfels import Surfels
 
 METHODS = ("splat", "accum", "postfilter")
 SHADINGS = ("unlit", "phong")
+#: Storage of the layers' colour and coverage sums (the (sum rho c, sum rho) targets).
+ACCUMULATION_PRECISIONS = ("float32", "float16")
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,10 @@ class RenderSettings:
     ambient: float = 0.1  # Phong ambient term, times the surfel colour
     lod: bool = True  # level of detail driven by the blur (dofsplat.lod)
     lod_bias: float = DEFAULT_LOD_BIAS  # LOD blur allowed, as a fraction of the view's variance
+    #: Multiplies every splat's same-surface depth range (epsilon, DESIGN §3 and §6).
+    depth_range_scale: float = 1.0
+    #: One of ACCUMULATION_PRECISIONS; depth, opacity and range sums stay float32 regardless.
+    accumulation_precision: str = "float32"
 
 
 @dataclass
@@ -67,5 +73,5 @@ class Scene:
         pts = [m.surfels.position for m in self.models if len(m.surfels)]
         if not pts:
             return np.zeros(3), np.zeros(3)
-        allp = np.concatenate(pts)
-        return allp.min(axis=0), allp.max(axis=0)
+        return (np.min([p.min(axis=0) for p in pts], axis=0),
+                np.max([p.max(axis=0) for p in pts], axis=0))

@@ -24,7 +24,15 @@ import numpy as np
 from dofsplat.constants import MAX_LAYERS
 from dofsplat.errors import DofsplatError, input_error
 from dofsplat.io import MAX_MESH_SAMPLES, MESH_SAMPLINGS, read_model
-from dofsplat.scene import METHODS, SHADINGS, Light, Model, RenderSettings, Scene
+from dofsplat.scene import (
+    ACCUMULATION_PRECISIONS,
+    METHODS,
+    SHADINGS,
+    Light,
+    Model,
+    RenderSettings,
+    Scene,
+)
 from dofsplat.scene import shapes as shapes_mod
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
@@ -261,6 +269,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "lod": Key(_RENDER.lod, Boolean(), "level of detail driven by the blur"),
         "lod_bias": Key(_RENDER.lod_bias, _NONNEG,
                         "LOD blur allowed, as a fraction of the blur variance (0: level 0 only)"),
+        "depth_range_scale": Key(_RENDER.depth_range_scale, _POS,
+                                 "multiplies each splat's same-surface depth range (epsilon): "
+                                 "small splits a surface into layers, large merges surfaces"),
+        "accumulation_precision": Key(_RENDER.accumulation_precision,
+                                      Choice(ACCUMULATION_PRECISIONS),
+                                      "storage of the layers' colour and coverage sums; "
+                                      "depth sums stay float32"),
     },
     "light": {
         "position": Key(_default(Light, "position"), Vector(),
@@ -576,6 +591,8 @@ OVERRIDES: dict[str, tuple[str, str, str]] = {
     "shading": ("render", "render", "shading"),
     "lod": ("render", "render", "lod"),
     "lod_bias": ("render", "render", "lod_bias"),
+    "depth_range_scale": ("render", "render", "depth_range_scale"),
+    "accumulation_precision": ("render", "render", "accumulation_precision"),
 }
 
 
