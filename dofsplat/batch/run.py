@@ -1,6 +1,9 @@
 """Running a batch: every frame's parameters checked first, then the frames still to do rendered
 in this process (``jobs=1``) or by ``jobs`` worker processes (spawned, each with its own
-headless Renderer and its own copy of the scene), with a tqdm progress bar.
+headless Renderer and its own copy of the scene), with a tqdm progress bar. Another executor
+(:class:`dofsplat.batch.ray_executor.RayExecutor`: the frames on a Ray cluster) takes the same
+tasks and reports to the same ``finished`` callback, so planning, the manifest and resuming are
+this module's whatever renders the frames.
 
 Resumable: each image is written atomically (temporary file, then rename, by
 ``dofsplat.image_io.write_image``) and the manifest is rewritten atomically after every finished
@@ -20,6 +23,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -40,6 +44,7 @@ from dofsplat.batch.spec import (
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
+from dofsplat.scene import Scene
 
 #: How often (s) a worker checks that the process that started it is still there.
 PARENT_POLL_S = 0.5
@@ -53,10 +58,16 @@ class FrameTask:
     digest: str
 
 
+#: Takes each frame's result (``frame`` and ``stats``, or ``frame`` and a one-line ``error``).
+Finished = Callable[[dict[str, Any]], None]
+#: Renders the tasks with at most ``jobs`` workers, passing each result to ``finished``.
+Executor = Callable[[BatchSpec, list[FrameTask], int, Finished], None]
+
+
 # --- one frame ---------------------------------------------------------------------------------
 
 
-def _one_line(err: BaseException) -> str:
+def one_line(err: BaseException) -> str:
     text = str(err) if isinstance(err, DofsplatError) else f"{type(err).__name__}: {err}"
     return " ".join(text.split())
 
@@ -74,37 +85,58 @@ def _jsonable(value: Any) -> Any:
 
 
 class FrameRenderer:
-    """A spec's scene, loaded once, and a Renderer: renders and writes one frame at a time."""
+    """A spec's scene, loaded once, and a Renderer: renders one frame at a time.
 
-    def __init__(self, spec: BatchSpec) -> None:
+    ``scene`` is the spec's scene already loaded (a Ray worker builds it from files shipped to
+    it); by default it is loaded from ``spec.scene_path``."""
+
+    def __init__(self, spec: BatchSpec, scene: Scene | None = None) -> None:
         from dofsplat.gl.renderer import Renderer
         from dofsplat.scene.config import load_scene
 
         self.spec = spec
-        self.scene = load_scene(self.spec.scene_path)
+        self.scene = scene if scene is not None else load_scene(self.spec.scene_path)
         self.renderer = Renderer()
 
-    def render(self, task: FrameTask) -> dict[str, Any]:
-        from dofsplat.image_io import write_image
-
+    def draw(self, task: FrameTask) -> dict[str, Any]:
+        """The frame's result with its image (``image``, linear RGBA) for the caller to write:
+        a Ray worker sends it back to the driver, which writes it."""
         start = time.perf_counter()
         scene = apply_frame(self.scene, self.spec, task.params, task.frame)
         image = self.renderer.render(scene)
-        write_image(task.path, image)
         return {"frame": task.frame, "stats": _jsonable(dict(self.renderer.stats)),
-                "seconds": time.perf_counter() - start, "pid": os.getpid()}
+                "seconds": time.perf_counter() - start, "pid": os.getpid(), "image": image}
+
+    def render(self, task: FrameTask) -> dict[str, Any]:
+        """Render the frame and write its image (``seconds`` includes the writing)."""
+        from dofsplat.image_io import write_image
+
+        start = time.perf_counter()
+        result = self.draw(task)
+        write_image(task.path, result.pop("image"))
+        return {**result, "seconds": time.perf_counter() - start}
 
 
-def _attempt(get_renderer, task: FrameTask) -> dict[str, Any]:
-    """Render one frame; every failure becomes a result with a one-line ``error``."""
+def attempt_frame(get_renderer: Callable[[], FrameRenderer], task: FrameTask,
+             render: Callable[[FrameRenderer, FrameTask], dict[str, Any]] = FrameRenderer.render
+             ) -> dict[str, Any]:
+    """Render one frame (``render``: FrameRenderer.render, or .draw to keep the image); every
+    failure becomes a result with a one-line ``error`` and the stage it failed at."""
     try:
         renderer = get_renderer()
     except Exception as err:
-        return {"frame": task.frame, "error": _one_line(err), "stage": "load"}
+        return {"frame": task.frame, "error": one_line(err), "stage": "load"}
     try:
-        return renderer.render(task)
+        return render(renderer, task)
     except Exception as err:
-        return {"frame": task.frame, "error": _one_line(err), "stage": "render"}
+        return {"frame": task.frame, "error": one_line(err), "stage": "render"}
+
+
+def fail_rest(result: dict[str, Any], tasks: list[FrameTask], finished: Finished) -> None:
+    """After a failure every frame would share (the scene cannot load): the same error for
+    each of ``tasks``."""
+    for task in tasks:
+        finished({**result, "frame": task.frame})
 
 
 # --- worker processes --------------------------------------------------------------------------
@@ -136,7 +168,7 @@ def _worker_renderer() -> FrameRenderer:
 
 
 def _worker_frame(task: FrameTask) -> dict[str, Any]:
-    return _attempt(_worker_renderer, task)
+    return attempt_frame(_worker_renderer, task)
 
 
 # --- manifest ----------------------------------------------------------------------------------
@@ -202,14 +234,17 @@ def _remove_stale_temporaries(tasks: list[FrameTask]) -> None:
 def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
               progress: bool = True, scene: str | Path | None = None,
               overrides: dict[str, Any] | None = None, output: str | None = None,
-              manifest: str | Path | None = None) -> dict[str, Any]:
+              manifest: str | Path | None = None,
+              executor: Executor | None = None) -> dict[str, Any]:
     """Render the frames of the batch spec at ``spec_path`` that are not finished yet.
 
     ``scene`` replaces the spec's scene file; ``overrides`` (the render command's names, e.g.
     ``width``) are added to its ``[settings]``; ``output`` replaces its frame pattern (and the
-    manifest then goes beside the frames, unless ``manifest`` is given). Returns a summary
-    (rendered, skipped, failed frame numbers, seconds, manifest path). Raises DofsplatError
-    after the run if any frame failed (the manifest names them all)."""
+    manifest then goes beside the frames, unless ``manifest`` is given). ``executor`` renders
+    the frames with ``jobs`` workers (default :func:`run_local`: this process or local worker
+    processes). Returns a summary (rendered, skipped, failed frame numbers, seconds, manifest
+    path). Raises DofsplatError after the run if any frame failed (the manifest names them
+    all)."""
     from tqdm import tqdm
 
     if jobs < 1:
@@ -254,10 +289,8 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
 
     write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
     try:
-        if todo and (jobs == 1 or len(todo) == 1):
-            _run_here(spec, todo, finished)
-        elif todo:
-            _run_pool(spec, todo, min(jobs, len(todo)), finished)
+        if todo:
+            (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
     finally:
         bar.close()
     summary = {"rendered": len(todo) - len(failed), "skipped": spec.frames - len(todo),
@@ -278,7 +311,15 @@ def _frame_list(frames: list[int], limit: int = 8) -> str:
     return text + (f", ... ({len(frames) - limit} more)" if len(frames) > limit else "")
 
 
-def _run_here(spec: BatchSpec, todo: list[FrameTask], finished) -> None:
+def run_local(spec: BatchSpec, todo: list[FrameTask], jobs: int, finished: Finished) -> None:
+    """The default executor: this process for one job, else ``jobs`` worker processes."""
+    if jobs == 1:
+        _run_here(spec, todo, finished)
+    else:
+        _run_pool(spec, todo, jobs, finished)
+
+
+def _run_here(spec: BatchSpec, todo: list[FrameTask], finished: Finished) -> None:
     state: dict[str, FrameRenderer] = {}
 
     def get() -> FrameRenderer:
@@ -287,15 +328,14 @@ def _run_here(spec: BatchSpec, todo: list[FrameTask], finished) -> None:
         return state["r"]
 
     for task in todo:
-        result = _attempt(get, task)
+        result = attempt_frame(get, task)
         finished(result)
         if result.get("stage") == "load":  # the scene cannot load: every frame would fail
-            for rest in todo[todo.index(task) + 1:]:
-                finished({**result, "frame": rest.frame})
+            fail_rest(result, todo[todo.index(task) + 1:], finished)
             return
 
 
-def _run_pool(spec: BatchSpec, todo: list[FrameTask], jobs: int, finished) -> None:
+def _run_pool(spec: BatchSpec, todo: list[FrameTask], jobs: int, finished: Finished) -> None:
     lp_threads = max(1, (os.cpu_count() or 1) // jobs)
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
@@ -313,12 +353,12 @@ def _run_pool(spec: BatchSpec, todo: list[FrameTask], jobs: int, finished) -> No
                     result = {"frame": task.frame, "stage": "crash",
                               "error": f"a worker process died while rendering ({err})"}
                 except Exception as err:  # e.g. a result that could not be sent back
-                    result = {"frame": task.frame, "error": _one_line(err), "stage": "render"}
+                    result = {"frame": task.frame, "error": one_line(err), "stage": "render"}
                 finished(result)
                 if result.get("stage") == "load":
-                    for other, rest in pending.items():
+                    for other in pending:
                         other.cancel()
-                        finished({**result, "frame": rest.frame})
+                    fail_rest(result, list(pending.values()), finished)
                     pending = {}
                     break
     finally:
@@ -330,4 +370,5 @@ def describe(summary: dict[str, Any]) -> str:
             f"{summary['seconds']:.1f} s; manifest {summary['manifest']}")
 
 
-__all__ = ["FrameRenderer", "FrameTask", "describe", "plan", "run_batch"]
+__all__ = ["Executor", "Finished", "FrameRenderer", "FrameTask", "describe", "fail_rest", "plan",
+           "run_batch", "run_local"]
