@@ -25,12 +25,12 @@ import numpy as np
 
 from dofsplat.bench.common import (
     aperture_for_coc,
-    load_average,
     log,
     machine_info,
+    machine_line,
     require_matplotlib,
+    save_result,
     time_frames,
-    write_json,
 )
 from dofsplat.bench.scenes import BenchScene, default_scene, dense_scene
 from dofsplat.constants import LAYERS_PER_PASS
@@ -214,20 +214,13 @@ def run(config: CeilingBenchConfig, out_dir: Path, *, plot: bool = True,
     result = {"benchmark": "ceiling", "mode": config.mode,
               "machine": machine_info(renderer.gl_renderer),
               "config": dataclasses.asdict(config), "method": METHOD, "points": points,
-              "wall_s": time.perf_counter() - start, "load_average_end": load_average()}
-    stem = "ceiling" if config.mode == "full" else f"ceiling-{config.mode}"
-    json_path = write_json(out_dir / f"{stem}.json", result)
-    log(report(result))
-    log(f"wrote {json_path}")
-    if plot:
-        log(f"wrote {plot_result(result, out_dir / f'{stem}.png')}")
+              "wall_s": time.perf_counter() - start}
+    save_result(result, out_dir, report, plot_result if plot else None)
     return result
 
 
 def report(result: dict[str, Any]) -> str:
-    machine = result["machine"]
-    lines = [f"\nGL renderer: {machine['gl_renderer']}; CPU: {machine['cpu']} x "
-             f"{machine['cores']}",
+    lines = [machine_line(result),
              f"{'scene':>8} {'frame':>8} | {'splats':>8} {'px/quad':>7} | {'ours ms':>8} "
              f"{'draws':>5} | {'trivial ms':>10} {'Msplat/s':>8} {'Mfrag/s':>8} | "
              f"{'ours/1 draw':>11} {'ours/same draws':>15}"]

@@ -201,6 +201,27 @@ def write_json(path: Path, data: dict[str, Any]) -> Path:
     return write_json_atomic(path, _plain(data), make_parents=True)
 
 
+def save_result(result: dict[str, Any], out_dir: Path, report: Callable[[dict], str],
+                plot: Callable[[dict, Path], Path] | None) -> None:
+    """Finish a benchmark: note the load average, write ``NAME[-MODE].json`` (the mode left out
+    for "full"), print the report, draw the chart ``NAME[-MODE].png`` unless ``plot`` is None."""
+    result["load_average_end"] = load_average()
+    name, mode = result["benchmark"], result["mode"]
+    stem = name if mode == "full" else f"{name}-{mode}"
+    json_path = write_json(out_dir / f"{stem}.json", result)
+    log(report(result))
+    log(f"wrote {json_path}")
+    if plot is not None:
+        log(f"wrote {plot(result, out_dir / f'{stem}.png')}")
+
+
+def machine_line(result: dict[str, Any]) -> str:
+    """The report's first line: where it ran and how busy the machine was."""
+    m = result["machine"]
+    return (f"\nGL renderer: {m['gl_renderer']}; CPU: {m['cpu']} x {m['cores']}; load average "
+            f"{m.get('load_average')} at the start, {result.get('load_average_end')} at the end")
+
+
 def log(message: str) -> None:
     """Progress on stdout, flushed (benchmarks run for minutes)."""
     print(message, flush=True)

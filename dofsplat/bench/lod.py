@@ -34,13 +34,13 @@ from dofsplat.bench.common import (
     FrameTiming,
     aperture_for_coc,
     coc_per_aperture,
-    load_average,
     log,
     machine_info,
+    machine_line,
     require_matplotlib,
+    save_result,
     time_frames,
     timed,
-    write_json,
 )
 from dofsplat.bench.metrics import psnr
 from dofsplat.bench.scenes import (
@@ -321,13 +321,7 @@ def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
         renderer.release()  # drop this scene's splats before the next one is uploaded
     result["summary"] = summarise(result)
     result["wall_s"] = time.perf_counter() - start
-    result["load_average_end"] = load_average()
-    stem = "lod" if config.mode == "full" else f"lod-{config.mode}"
-    json_path = write_json(out_dir / f"{stem}.json", result)
-    log(report(result))
-    log(f"wrote {json_path}")
-    if plot:
-        log(f"wrote {plot_result(result, out_dir / f'{stem}.png')}")
+    save_result(result, out_dir, report, plot_result if plot else None)
     return result
 
 
@@ -336,10 +330,7 @@ def run(config: LodBenchConfig, out_dir: Path, *, plot: bool = True,
 
 def report(result: dict[str, Any]) -> str:
     """The result as plain-text tables."""
-    machine = result["machine"]
-    lines = [f"\nGL renderer: {machine['gl_renderer']}; CPU: {machine['cpu']} x "
-             f"{machine['cores']}; load average {machine.get('load_average')} at the start, "
-             f"{result.get('load_average_end')} at the end"]
+    lines = [machine_line(result)]
     for s in result["scenes"]:
         lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}")
         lines.append(f"{'CoC px':>7} | {'LOD ms':>9} {'splats':>8} {'lay':>3} | "

@@ -27,12 +27,12 @@ from typing import Any
 
 from dofsplat.bench.common import (
     aperture_for_coc,
-    load_average,
     log,
     machine_info,
+    machine_line,
     require_matplotlib,
+    save_result,
     time_frames,
-    write_json,
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
@@ -158,13 +158,8 @@ def run(config: ScaleBenchConfig, out_dir: Path, *, plot: bool = True) -> dict[s
     gl = next((p["gl_renderer"] for p in points if "gl_renderer" in p), "unknown")
     result = {"benchmark": "scale", "mode": config.mode, "machine": machine_info(gl),
               "config": dataclasses.asdict(config), "method": METHOD, "points": points,
-              "wall_s": time.perf_counter() - start, "load_average_end": load_average()}
-    stem = "scale" if config.mode == "full" else f"scale-{config.mode}"
-    json_path = write_json(out_dir / f"{stem}.json", result)
-    log(report(result))
-    log(f"wrote {json_path}")
-    if plot:
-        log(f"wrote {plot_result(result, out_dir / f'{stem}.png')}")
+              "wall_s": time.perf_counter() - start}
+    save_result(result, out_dir, report, plot_result if plot else None)
     return result
 
 
@@ -178,9 +173,7 @@ def describe(p: dict[str, Any]) -> str:
 
 
 def report(result: dict[str, Any]) -> str:
-    machine = result["machine"]
-    lines = [f"\nGL renderer: {machine['gl_renderer']}; CPU: {machine['cpu']} x "
-             f"{machine['cores']}",
+    lines = [machine_line(result),
              f"{'sweep':>10} | {'surfels':>9} | {'image':>9} | {'pinhole ms':>10} | "
              f"{'blurred ms':>10} | {'setup s':>7} | {'peak MiB':>8}"]
     for p in result["points"]:

@@ -24,13 +24,13 @@ from typing import Any
 
 from dofsplat.bench.common import (
     aperture_for_coc,
-    load_average,
     log,
     machine_info,
+    machine_line,
     require_matplotlib,
+    save_result,
     time_frames,
     timed,
-    write_json,
 )
 from dofsplat.bench.metrics import image_errors, require_metrics
 from dofsplat.bench.scenes import DEFAULT_SCAN, BenchScene, file_scene, scan_scene
@@ -140,14 +140,22 @@ def measure_scene(renderer: Renderer, bench: BenchScene,
             "fast": fast_vs_accum(points, f"splat LOD {DEFAULT_LOD_BIAS:g}")}
 
 
-def mark_pareto(points: list[dict[str, Any]]) -> None:
-    """``pareto``: no other point is at least as fast and as good by PSNR, and better in one."""
-    def dominates(q: dict[str, Any], p: dict[str, Any]) -> bool:
-        return (q["frame_ms"] <= p["frame_ms"] and q["psnr_db"] >= p["psnr_db"]
-                and (q["frame_ms"] < p["frame_ms"] or q["psnr_db"] > p["psnr_db"]))
+def pareto(points: list[dict[str, Any]], metric: str = "psnr_db") -> list[bool]:
+    """Per point: no other point is at least as fast and as good by ``metric``, and better in
+    one of the two."""
+    sign = METRICS[metric]
 
-    for p in points:
-        p["pareto"] = not any(dominates(q, p) for q in points)
+    def dominates(q: dict[str, Any], p: dict[str, Any]) -> bool:
+        faster, better = q["frame_ms"] - p["frame_ms"], sign * (q[metric] - p[metric])
+        return faster <= 0 and better >= 0 and (faster < 0 or better > 0)
+
+    return [not any(dominates(q, p) for q in points) for p in points]
+
+
+def mark_pareto(points: list[dict[str, Any]]) -> None:
+    """``pareto``: on the PSNR Pareto front."""
+    for p, on_front in zip(points, pareto(points), strict=True):
+        p["pareto"] = on_front
 
 
 def matching_samples(accum: list[dict[str, Any]], value: float, metric: str) -> dict[str, Any]:
@@ -226,13 +234,7 @@ def run(config: TradeBenchConfig, out_dir: Path, *, plot: bool = True,
         result["scenes"].append(measure_scene(renderer, bench, config))
         renderer.release()
     result["wall_s"] = time.perf_counter() - start
-    result["load_average_end"] = load_average()
-    stem = "trade" if config.mode == "full" else f"trade-{config.mode}"
-    json_path = write_json(out_dir / f"{stem}.json", result)
-    log(report(result))
-    log(f"wrote {json_path}")
-    if plot:
-        log(f"wrote {plot_result(result, out_dir / f'{stem}.png')}")
+    save_result(result, out_dir, report, plot_result if plot else None)
     return result
 
 
@@ -253,10 +255,7 @@ def describe_match(fast: dict[str, Any], metric: str = "psnr_db") -> str:
 
 def report(result: dict[str, Any]) -> str:
     """The result as plain-text tables."""
-    machine = result["machine"]
-    lines = [f"\nGL renderer: {machine['gl_renderer']}; CPU: {machine['cpu']} x "
-             f"{machine['cores']}; load average {machine.get('load_average')} at the start, "
-             f"{result.get('load_average_end')} at the end"]
+    lines = [machine_line(result)]
     for s in result["scenes"]:
         lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}, "
                      f"aperture {s['aperture_radius']:.4g}, reference "
@@ -302,10 +301,18 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
                 ax.plot(p["frame_ms"], p[metric], marker, color=color)
                 ax.annotate(p["label"].replace("splat ", ""), (p["frame_ms"], p[metric]),
                             textcoords="offset points", xytext=(4, 3), fontsize=7)
-            front = sorted((p for p in s["points"] if p["pareto"]), key=lambda p: p["frame_ms"])
+            front = sorted((p for p, on in zip(s["points"], pareto(s["points"], metric),
+                                                strict=True) if on),
+                           key=lambda p: p["frame_ms"])
             ax.plot([p["frame_ms"] for p in front], [p[metric] for p in front], "--",
-                    color="0.5", lw=0.8, label="Pareto front (PSNR)")
+                    color="0.5", lw=0.8, label="Pareto front")
             fast = s["fast"]
+            match = fast[metric]
+            # The fast method's point and the accum time at its error, joined by an arrow.
+            ax.annotate(f"accum ≈ {match['accum_samples']:.0f}: "
+                        f"{match['accum_over_fast']:.1f}x", xy=(match["accum_ms"], match["value"]),
+                        xytext=(fast["frame_ms"], match["value"]), fontsize=7, color="C4",
+                        va="top", arrowprops={"arrowstyle": "->", "color": "C4"})
             ax.set_title(f"{s['name']} ({s['surfels'] / 1e3:.0f}k surfels)\n"
                          f"{fast['label']}: {fast['frame_ms']:.0f} ms; "
                          f"{describe_match(fast, metric)}", fontsize=8)
