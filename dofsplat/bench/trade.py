@@ -60,6 +60,10 @@ class TradeBenchConfig:
     point_budget_s: float
     scan: Path | None
 
+    def __post_init__(self) -> None:
+        if DEFAULT_LOD_BIAS not in self.lod_biases:  # the fast method the summary is about
+            raise ValueError(f"lod_biases must include the default, {DEFAULT_LOD_BIAS:g}")
+
     @classmethod
     def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "TradeBenchConfig":
         return cls("quick", 96, 72, reference_samples=64, accum_samples=(4, 16),
