@@ -28,7 +28,9 @@ from dofsplat.bench.common import (
     log,
     machine_info,
     machine_line,
+    pyplot,
     require_matplotlib,
+    save_figure,
     save_result,
     time_frames,
 )
@@ -235,10 +237,7 @@ def report(result: dict[str, Any]) -> str:
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
     """Bars: our frame time beside one trivial draw and as many trivial draws as ours makes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     points = result["points"]
     x = np.arange(len(points))
@@ -259,11 +258,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title(f"dofsplat bench ceiling ({result['mode']}) on "
                  f"{result['machine']['gl_renderer']}", fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(*, quick: bool, out: Path) -> dict[str, Any]:

@@ -222,6 +222,27 @@ def machine_line(result: dict[str, Any]) -> str:
             f"{m.get('load_average')} at the start, {result.get('load_average_end')} at the end")
 
 
+def pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend (charts are files; no display is needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig: Any, path: Path, dpi: int = 110) -> Path:
+    """Lay ``fig`` out, write it to ``path`` (folders made as needed) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def log(message: str) -> None:
     """Progress on stdout, flushed (benchmarks run for minutes)."""
     print(message, flush=True)

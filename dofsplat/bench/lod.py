@@ -37,7 +37,9 @@ from dofsplat.bench.common import (
     log,
     machine_info,
     machine_line,
+    pyplot,
     require_matplotlib,
+    save_figure,
     save_result,
     time_frames,
     timed,
@@ -374,10 +376,7 @@ def _cell(p: dict[str, Any]) -> str:
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
     """Frame time vs CoC radius (log y), one line per scene x {LOD, no LOD}; and the PSNRs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     has_psnr = bool(result["psnr"])
     fig, axes = plt.subplots(1, 2 if has_psnr else 1, figsize=(12 if has_psnr else 7, 4.8),
@@ -418,11 +417,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
         ax.legend(fontsize=8)
     fig.suptitle(f"dofsplat bench lod ({result['mode']}) on {result['machine']['gl_renderer']}",
                  fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def _coc_axis(ax: Any, coc: list[float]) -> None:

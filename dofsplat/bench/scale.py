@@ -30,7 +30,9 @@ from dofsplat.bench.common import (
     log,
     machine_info,
     machine_line,
+    pyplot,
     require_matplotlib,
+    save_figure,
     save_result,
     time_frames,
 )
@@ -189,10 +191,7 @@ def report(result: dict[str, Any]) -> str:
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
     """Frame time (log-log) against surfel count and against pixel count, with peak memory."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
     for ax, sweep, key, label in (
@@ -218,11 +217,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
                                       else " (default scene)"), fontsize=9)
     fig.suptitle(f"dofsplat bench scale ({result['mode']}) on "
                  f"{result['machine']['gl_renderer']}", fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(*, quick: bool, out: Path) -> dict[str, Any]:

@@ -27,7 +27,9 @@ from dofsplat.bench.common import (
     log,
     machine_info,
     machine_line,
+    pyplot,
     require_matplotlib,
+    save_figure,
     save_result,
     time_frames,
     timed,
@@ -281,10 +283,7 @@ def report(result: dict[str, Any]) -> str:
 def plot_result(result: dict[str, Any], path: Path) -> Path:
     """Per scene (columns): PSNR and FLIP (rows) against frame time, one point per setting;
     the accum series joined by a line, the Pareto front dashed, the fast method's match noted."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     scenes = result["scenes"]
     fig, axes = plt.subplots(2, len(scenes), figsize=(5.2 * len(scenes), 8.4), squeeze=False)
@@ -329,11 +328,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     first = scenes[0] if scenes else {"width": 0, "height": 0}
     fig.suptitle(f"dofsplat bench trade ({result['mode']}), {first['width']}x{first['height']}, "
                  f"on {result['machine']['gl_renderer']}", fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
