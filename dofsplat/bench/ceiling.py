@@ -36,13 +36,13 @@ from dofsplat.bench.common import (
 )
 from dofsplat.bench.scenes import BenchScene, default_scene, dense_scene
 from dofsplat.constants import LAYERS_PER_PASS
+from dofsplat.frame import Frame
 from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.pipeline import draw_list, layer_budget
+from dofsplat.pipeline import layer_budget
 from dofsplat.scene import Scene
 from dofsplat.scene.config import apply_overrides
-from dofsplat.splats import scene_splats
 
 #: The blurred frame's largest CoC radius, as a fraction of the image width.
 BLUR_COC_FRACTION = 0.1
@@ -106,22 +106,20 @@ class TrivialSplatPass:
         self.target.release()
 
 
-def drawn_quads(renderer: Renderer, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Centres and 3σ half extents (px) of the visible splats our frame of ``scene`` draws,
-    from the GL setup stage."""
-    frame = renderer.frames(scene)[0]
+def drawn_quads(renderer: Renderer, scene: Scene, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and 3σ half extents (px) of the visible splats our view ``frame`` of ``scene``
+    draws, from the GL setup stage."""
     splats = renderer.setup(scene, frame)
-    indices = draw_list(scene_splats(scene), frame).indices
+    indices = renderer.draw_list(scene, frame).indices
     keep = indices[splats.visible[indices]]
     return splats.center_px[keep], splats.half_extent_px[keep]
 
 
-def splat_draws(scene: Scene, renderer: Renderer, layers: int) -> int:
-    """Passes over every splat in our frame: the visibility passes (one more than the layers
+def splat_draws(scene: Scene, frame: Frame, layers: int) -> int:
+    """Passes over every splat in our view: the visibility passes (one more than the layers
     when the last one came back empty, i.e. the budget was not spent) and the accumulation
     groups."""
-    budget = layer_budget(scene, renderer.frames(scene)[0])
-    visibility = layers + (1 if layers < budget else 0)
+    visibility = layers + (1 if layers < layer_budget(scene, frame) else 0)
     return visibility + math.ceil(layers / LAYERS_PER_PASS)
 
 
@@ -148,11 +146,12 @@ class CeilingBenchConfig:
 def measure(renderer: Renderer, trivial: TrivialSplatPass, bench: BenchScene, frame: str,
             scene: Scene, config: CeilingBenchConfig) -> dict[str, Any]:
     ours = time_frames(renderer, scene, config.repeats, config.point_budget_s)
-    center, half = drawn_quads(renderer, scene)
+    view = renderer.frames(scene)[0]
+    center, half = drawn_quads(renderer, scene, view)
     trivial.upload(center, half)
     trivial_ms = trivial.time_ms(config.repeats)
     fragments = trivial.fragments()
-    draws = splat_draws(scene, renderer, int(ours.stats["layers"]))
+    draws = splat_draws(scene, view, int(ours.stats["layers"]))
     point = {
         "scene": bench.name, "frame": frame, "surfels": scene.surfel_count,
         "max_coc_px": ours.stats["max_coc_px"], "splats": len(center),

@@ -159,6 +159,11 @@ class Renderer:
         return self._setup_pass.run(self._geometry, frame, splat_set.ranges)
 
     @_on_own_context
+    def draw_list(self, scene: Scene, frame: Frame) -> DrawList:
+        """The records a view draws, as rows of the uploaded splats (those ``setup`` returns)."""
+        return draw_list(self._upload(scene), frame)
+
+    @_on_own_context
     def frames(self, scene: Scene, method: str | None = None, samples: int | None = None):
         splat_set = self._upload(scene)
         return method_frames(
