@@ -6,6 +6,7 @@ import math
 import sys
 from pathlib import Path
 
+from dofsplat.constants import KERNELS
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene import ACCUMULATION_PRECISIONS, METHODS
@@ -29,7 +30,11 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int)
     parser.add_argument("--aperture-radius", type=float, help="lens aperture radius, scene units")
     parser.add_argument("--focus-distance", type=_depth, help="view depth in focus, or 'inf'")
-    parser.add_argument("--kappa", type=float, help="CoC Gaussian sigma per CoC radius")
+    parser.add_argument("--kappa", type=float,
+                        help="CoC Gaussian sigma per CoC radius (kernel gaussian)")
+    parser.add_argument("--kernel", choices=KERNELS,
+                        help="CoC blur of method splat: the lens's disc or a Gaussian "
+                             "(default disc)")
     parser.add_argument("--method", choices=METHODS)
     parser.add_argument("--samples", type=int, help="lens samples of method accum")
     parser.add_argument("--layers", type=int, help="surface layers to peel (default: as needed)")
@@ -46,8 +51,8 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
 
 def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
-            "samples", "layers", "prefilter_variance", "lod", "lod_bias", "depth_range_scale",
-            "accumulation_precision")
+            "samples", "layers", "prefilter_variance", "kernel", "lod", "lod_bias",
+            "depth_range_scale", "accumulation_precision")
     return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
 
 

@@ -16,6 +16,22 @@ KERNEL_CUTOFF_SIGMA = 3.0
 #: ... and renormalised by the mass inside it, so every truncated kernel still integrates to 1.
 KERNEL_TRUNCATED_MASS = 1.0 - math.exp(-0.5 * KERNEL_CUTOFF_SIGMA**2)
 
+# --- CoC kernel (render.kernel; dofsplat.disc_profile) -------------------------------------
+#: The CoC blur kernels: "disc" convolves each splat's EWA Gaussian with the lens's uniform disc
+#: of radius R (its own point spread); "gaussian" adds the disc's variance (kappa R)^2 instead.
+KERNELS = ("disc", "gaussian")
+#: The disc kernel's radial profile is tabulated up to a CoC radius of this many kernel sigmas
+#: (beyond, a closed form is within 0.1 % of it) ...
+DISC_PROFILE_MAX_SIGMAS = 8.0
+#: ... on a grid of this step in sigmas, along both the distance and the CoC radius (the
+#: disc's edge is a sigma wide: bilinear lookups on this grid are within ~0.1 % of exact).
+DISC_PROFILE_STEP = 1.0 / 16.0
+#: Largest disc radius in kernel sigmas (a CoC of 10^4 sigmas has an edge 1e-4 of its radius:
+#: already hard); keeps the kernel's shape finite when a footprint's sigma is ~0 (prefilter 0).
+DISC_RADIUS_SIGMAS_LIMIT = 1e4
+#: Texture unit of the profile table in the accumulation pass (past the layer bounds').
+DISC_PROFILE_UNIT = 8
+
 # --- Screen space ----------------------------------------------------------------------------
 #: Variance (px^2) of the screen-space anti-aliasing prefilter. Zwicker's 1 px^2 over-blurs
 #: minified surfaces against a pixel-box reference; 0.3 px^2 scored ~7 dB better (DESIGN §3).
@@ -50,6 +66,12 @@ MAX_LAYERS = 8
 LAYERS_PER_PASS = 4
 #: Layers used when the scene needs more than one (lens blur or transparency).
 DEFAULT_LAYER_CAP = 4
+#: Layers of an opaque view without CoC blur (a pinhole frame, each lens sample of "accum"): a
+#: silhouette's anti-aliasing fringe is a layer of partial coverage over the surface behind it.
+#: One layer (the classic EWA resolve, render.layers = 1) has to take a pixel with coverage
+#: >= OPAQUE_COVERAGE as opaque, which puts every silhouette ~0.8 px outside the true edge and
+#: makes a sub-pixel feature up to 4x too bright (README "Where we depart").
+PINHOLE_LAYERS = 2
 #: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
 EMPTY_COVERAGE = 1e-4
 #: Clear value of a layer's visibility bound (view depth / depth_scale): no bound at the pixel.
@@ -100,6 +122,9 @@ GLSL_DEFINES: dict[str, float | int] = {
     "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
     "KERNEL_TRUNCATED_MASS": KERNEL_TRUNCATED_MASS,
     "MAX_BOUND_VIEWPORTS": MAX_BOUND_VIEWPORTS,
+    "DISC_PROFILE_MAX_SIGMAS": DISC_PROFILE_MAX_SIGMAS,
+    "DISC_PROFILE_STEP": DISC_PROFILE_STEP,
+    "DISC_RADIUS_SIGMAS_LIMIT": DISC_RADIUS_SIGMAS_LIMIT,
     "SIGMA_PER_RADIUS": SIGMA_PER_RADIUS,
     "RANGE_TAN_FACTOR": RANGE_TAN_FACTOR,
     "RANGE_MIN_RADII": RANGE_MIN_RADII,

@@ -28,6 +28,7 @@ class Frame:
     coc_per_inverse_depth: float  # eta * aperture radius (0: no CoC blur in this view)
     inverse_focus: float
     kappa: float
+    disc_kernel: bool  # render.kernel == "disc": the CoC blur is the lens's disc, not a Gaussian
     prefilter_variance: float
     near: float
     far: float
@@ -81,6 +82,7 @@ def make_frame(
         coc_per_inverse_depth=cam.eta * lens.aperture_radius if with_coc else 0.0,
         inverse_focus=lens.inverse_focus,
         kappa=lens.kappa,
+        disc_kernel=scene.render.kernel == "disc",
         prefilter_variance=scene.render.prefilter_variance,
         near=cam.near,
         far=cam.far,

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dofsplat.constants import DEFAULT_LAYER_CAP
+from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
 from dofsplat.frame import Frame, lens_samples, make_frame
 from dofsplat.lod import node_levels, select_nodes
 from dofsplat.scene import Model, Scene
@@ -21,13 +21,13 @@ def scene_is_opaque(scene: Scene) -> bool:
 
 def layer_budget(scene: Scene, frame: Frame) -> int:
     """Surface layers to peel for one view: ``render.layers`` when the user set it; otherwise
-    one for an opaque view without CoC blur (the front surface is all there is to see) and
-    DEFAULT_LAYER_CAP where the lens blurs or something is transparent. Peeling stops earlier
-    when a layer comes out empty."""
+    PINHOLE_LAYERS for an opaque view without CoC blur (the front surface, and behind its
+    silhouettes' fringes the surface they partly cover) and DEFAULT_LAYER_CAP where the lens
+    blurs or something is transparent. Peeling stops earlier when a layer comes out empty."""
     if scene.render.layers is not None:
         return scene.render.layers
     if not frame.blurred and scene_is_opaque(scene):
-        return 1
+        return PINHOLE_LAYERS
     return DEFAULT_LAYER_CAP
 
 

@@ -25,7 +25,7 @@ void main() {
         if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
     }
     if (layer < 0) discard;  // behind the last layer peeled
-    float rho = fs_amplitude * exp(-0.5 * r2);
+    float rho = fs_amplitude * kernel_profile(r2);
     vec4 color_weight = vec4(rho * fs_color, rho);
     vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, rho);
     for (int i = 0; i < LAYERS_PER_PASS; ++i) {

@@ -16,6 +16,7 @@ in float vs_depth_range[];
 in vec3 vs_eye_position[];
 in vec3 vs_eye_axis_u[];
 in vec3 vs_eye_axis_v[];
+in float vs_disc_radius_sigmas[];
 in float vs_visible[];
 
 flat out vec2 fs_center_px;
@@ -28,6 +29,7 @@ flat out float fs_depth_range;
 flat out vec3 fs_eye_position;
 flat out vec3 fs_eye_axis_u;
 flat out vec3 fs_eye_axis_v;
+flat out float fs_disc_radius_sigmas;
 
 void main() {
     if (vs_visible[0] < 0.5) return;
@@ -45,6 +47,7 @@ void main() {
         fs_eye_position = vs_eye_position[0];
         fs_eye_axis_u = vs_eye_axis_u[0];
         fs_eye_axis_v = vs_eye_axis_v[0];
+        fs_disc_radius_sigmas = vs_disc_radius_sigmas[0];
         EmitVertex();
     }
     EndPrimitive();

@@ -1,6 +1,6 @@
 // Splat setup (NumPy twin: dofsplat.reference.setup.splat_setup). Per surfel: cull, shade,
-// project, build the DOF-widened screen covariance V = J V^r J^T + (prefilter + sigma_dof^2) I,
-// its amplitude and a conservative screen bound, and the same-surface depth range.
+// project, build the CoC-blurred screen kernel (its conic, amplitude and disc radius in kernel
+// sigmas, see kernel_shape()), a conservative screen bound, and the same-surface depth range.
 #include "common.glsl"
 
 in vec3 in_position;  // local coordinates (world minus anchor), so far-away scenes keep precision
@@ -17,6 +17,7 @@ uniform float far_depth;
 uniform float coc_per_inverse_depth;  // eta * aperture radius: R(z) = this * |1/z - 1/P|
 uniform float inverse_focus;
 uniform float kappa;
+uniform bool disc_kernel;  // render.kernel: the lens's disc (true) or a Gaussian of its variance
 uniform float prefilter_variance;
 uniform float depth_range_scale;  // the user's scale of the same-surface range (epsilon)
 uniform bool two_sided;
@@ -43,6 +44,7 @@ out vec3 vs_eye_axis_u;
 out vec3 vs_eye_axis_v;
 out vec3 vs_screen_covariance;
 out float vs_coc_radius_px;
+out float vs_disc_radius_sigmas;
 out float vs_visible;
 
 vec3 shade(vec3 n, vec3 to_eye) {
@@ -57,6 +59,33 @@ vec3 shade(vec3 n, vec3 to_eye) {
         c += light_color[i] * (lambert * in_color + specular * spec);
     }
     return c;
+}
+
+// The CoC-blurred kernel of a splat whose un-blurred footprint has covariance V0 (px^2) under a
+// CoC disc of radius R (px). It is evaluated as amplitude * profile(a, b) with a^2 = d^T Q d
+// (Q = the conic returned here as its inverse, the "shape"), b = the disc radius in kernel
+// sigmas (returned in .w; 0: a Gaussian, profile = exp(-a^2/2)).
+// Gaussian kernel: shape = V0 + (kappa R)^2 I, b = 0 (DESIGN §3), less the blur a coarse LOD
+// node already carries in its own covariance (lod_blur_px2, clamped so the shape stays PSD).
+// The disc kernel keeps its radius whatever the node (the blur's edge stays where the lens puts
+// it): the node's Gaussian, part of V0, only softens that edge, within what LOD selection allows.
+// Disc kernel: V0 (*) disc_R is, for an isotropic V0 = s^2 I, exactly profile(r/s, R/s)
+// (dofsplat.disc_profile). An anisotropic V0 is taken as an affine image of that isotropic case
+// with the same second moment, V0 + R^2/4 I, and the disc's edge as sharp as an isotropic
+// Gaussian of variance tr(V0)/2: b = R / sqrt(tr(V0)/2), shape = (V0 + R^2/4 I) / (1 + b^2/4).
+// At R = 0 this is the un-blurred Gaussian; for isotropic V0 it is exact (README "Where we
+// depart" has its measured error for elongated footprints).
+vec4 kernel_shape(mat2 V0, float coc_px, float lod_blur_px2) {
+    if (!disc_kernel || coc_px <= 0.0) {
+        float dof_variance = max((kappa * coc_px) * (kappa * coc_px) - lod_blur_px2, 0.0);
+        return vec4(V0[0][0] + dof_variance, V0[0][1], V0[1][1] + dof_variance, 0.0);
+    }
+    float edge_variance = max(0.5 * (V0[0][0] + V0[1][1]), 1e-30);
+    float b = min(coc_px / sqrt(edge_variance), DISC_RADIUS_SIGMAS_LIMIT);
+    float shrink = 1.0 / (1.0 + 0.25 * b * b);
+    float disc_variance = 0.25 * coc_px * coc_px;
+    return vec4((V0[0][0] + disc_variance) * shrink, V0[0][1] * shrink,
+                (V0[1][1] + disc_variance) * shrink, b);
 }
 
 void main() {
@@ -82,17 +111,17 @@ void main() {
     vec3 row_y = (eta / zc) * vec3(0.0, 1.0, eye.y / zc);
     mat2 J = mat2(dot(row_x, eu), dot(row_y, eu), dot(row_x, ev), dot(row_y, ev));  // columns
     float coc_px = coc_per_inverse_depth * abs(1.0 / zc - inverse_focus);
-    float sigma_dof = kappa * coc_px;
-    // A coarse LOD node already carries part of the blur in its own covariance: add only the
-    // rest of the DOF variance, clamped at 0 so V stays PSD (DESIGN §3 "LOD").
+    // A coarse LOD node's own blur in pixels^2: lambda_max of J J^T for unit tangents times its
+    // isotropic LOD variance (DESIGN §3 "LOD").
     float len_u = max(length(eu), 1e-30);
     float len_v = max(length(ev), 1e-30);
     mat2 J_unit = mat2(J[0] / len_u, J[1] / len_v);
     mat2 JJ_unit = J_unit * transpose(J_unit);
     float half_trace = 0.5 * (JJ_unit[0][0] + JJ_unit[1][1]);
     float lambda_max = half_trace + sqrt(max(half_trace * half_trace - determinant(JJ_unit), 0.0));
-    float residual_dof = max(sigma_dof * sigma_dof - in_lod_variance * lambda_max, 0.0);
-    mat2 V = J * transpose(J) + (prefilter_variance + residual_dof) * mat2(1.0);
+    mat2 V0 = J * transpose(J) + prefilter_variance * mat2(1.0);
+    vec4 shape = kernel_shape(V0, coc_px, in_lod_variance * lambda_max);
+    mat2 V = mat2(shape.x, shape.y, shape.y, shape.z);  // the kernel's shape, px^2
     float det_v = V[0][0] * V[1][1] - V[0][1] * V[1][0];
     // |det J| per unit tangent area: the axes carry the sigmas, so divide them out.
     float sigma_area = length(in_axis_u) * length(in_axis_v);
@@ -103,7 +132,8 @@ void main() {
     vs_screen_covariance = vec3(V[0][0], V[0][1], V[1][1]);
     vs_conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
     vs_amplitude = in_area * det_j_unit / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
-    vs_half_extent_px = min(KERNEL_CUTOFF_SIGMA * sqrt(vec2(V[0][0], V[1][1])),
+    vs_disc_radius_sigmas = shape.w;
+    vs_half_extent_px = min((shape.w + KERNEL_CUTOFF_SIGMA) * sqrt(vec2(V[0][0], V[1][1])),
                             MAX_BOUND_VIEWPORTS * viewport_px);
     visible = visible && all(lessThan(abs(vs_center_px - 0.5 * viewport_px),
                                       0.5 * viewport_px + vs_half_extent_px));

@@ -9,8 +9,12 @@ flat in float fs_depth_range;
 flat in vec3 fs_eye_position;
 flat in vec3 fs_eye_axis_u;
 flat in vec3 fs_eye_axis_v;
+flat in float fs_disc_radius_sigmas;  // the CoC disc's radius in kernel sigmas (0: Gaussian)
 
 uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
+// The disc kernel's profile (dofsplat.disc_profile.disc_profile_table): texel (i, j) holds
+// profile(a = i * step, b = j * step), sampled bilinearly (LINEAR, CLAMP_TO_EDGE).
+uniform sampler2D disc_profile_table;
 #ifdef PEEL
 uniform sampler2D previous_layer_depth;  // what earlier layers took (their visibility bound)
 #endif
@@ -20,14 +24,39 @@ float splat_radius2() {
     return mahalanobis2(gl_FragCoord.xy - fs_center_px, fs_conic);
 }
 
+// The kernel is cut KERNEL_CUTOFF_SIGMA sigmas beyond its CoC disc (the Gaussian's 3 sigmas).
 bool inside_cutoff(float r2) {
-    return r2 <= KERNEL_CUTOFF_SIGMA * KERNEL_CUTOFF_SIGMA;
+    float reach = fs_disc_radius_sigmas + KERNEL_CUTOFF_SIGMA;
+    return r2 <= reach * reach;
 }
 
-// Inside the splat's disc as it appears on screen (its radius, SIGMA_PER_RADIUS^-1 sigmas):
-// the surface proper, as opposed to the fringe that the prefilter and the CoC blur add.
+// Inside the splat's disc as it appears on screen (its radius, SIGMA_PER_RADIUS^-1 sigmas, out
+// to the CoC disc's edge): the surface proper, as opposed to the fringe the prefilter adds.
 bool inside_disc(float r2) {
-    return r2 <= 1.0 / (SIGMA_PER_RADIUS * SIGMA_PER_RADIUS);
+    float reach = fs_disc_radius_sigmas + 1.0 / SIGMA_PER_RADIUS;
+    return r2 <= reach * reach;
+}
+
+// Phi(x) by Abramowitz and Stegun 7.1.26 (|error| < 1.5e-7; dofsplat.disc_profile.normal_cdf).
+float normal_cdf(float x) {
+    float z = abs(x) * 0.7071067811865476;
+    float t = 1.0 / (1.0 + 0.3275911 * z);
+    float poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027
+                                                                         + t * 1.061405429))));
+    return 0.5 + 0.5 * sign(x) * (1.0 - poly * exp(-z * z));
+}
+
+// The kernel's value per unit amplitude at Mahalanobis radius^2 r2 (twin:
+// dofsplat.disc_profile.disc_profile): the Gaussian without a disc, the table up to
+// DISC_PROFILE_MAX_SIGMAS, beyond it the normal approximation of the Rice distribution.
+float kernel_profile(float r2) {
+    float b = fs_disc_radius_sigmas;
+    if (b <= 0.0) return exp(-0.5 * r2);
+    if (b > DISC_PROFILE_MAX_SIGMAS) {
+        return 2.0 * KERNEL_TRUNCATED_MASS / (b * b) * normal_cdf(b - sqrt(r2 + 1.0));
+    }
+    vec2 texel = vec2(sqrt(r2), b) / DISC_PROFILE_STEP + 0.5;
+    return texture(disc_profile_table, texel / vec2(textureSize(disc_profile_table, 0))).r;
 }
 
 // View depth of the surface under this fragment: the tangent plane's depth along the pixel ray

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from dofsplat.constants import EMPTY_DEPTH, MAX_LAYERS
+from dofsplat.constants import DISC_PROFILE_UNIT, EMPTY_DEPTH, MAX_LAYERS
+from dofsplat.disc_profile import disc_profile_table
 from dofsplat.frame import Frame
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.reference.setup import ScreenSplats
@@ -33,6 +34,7 @@ SETUP_VARYINGS = (
     ("eye_axis_u", 3),
     ("eye_axis_v", 3),
     ("coc_radius_px", 1),
+    ("disc_radius_sigmas", 1),
     ("visible", 1),
 )
 
@@ -50,6 +52,7 @@ def frame_uniforms(frame: Frame) -> dict[str, object]:
         "coc_per_inverse_depth": frame.coc_per_inverse_depth,
         "inverse_focus": frame.inverse_focus,
         "kappa": frame.kappa,
+        "disc_kernel": frame.disc_kernel,
         "prefilter_variance": frame.prefilter_variance,
         "depth_range_scale": frame.depth_range_scale,
         "shading": frame.shading,
@@ -260,6 +263,10 @@ class LayerPasses:
         self.ctx = ctx
         self.query = ctx.query(samples=True)
         self.programs: dict[tuple, moderngl.Program] = {}
+        table = disc_profile_table()
+        self.disc_profile = ctx.texture((table.shape[1], table.shape[0]), 1, table, dtype="f4")
+        self.disc_profile.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.disc_profile.repeat_x = self.disc_profile.repeat_y = False
 
     def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0) -> moderngl.Program:
         key = (fragment, peel, layers_per_pass)
@@ -310,8 +317,10 @@ class LayerPasses:
             targets[first + i].depth.use(location=i)
         if first > 0:
             targets[first - 1].depth.use(location=count)
+        self.disc_profile.use(location=DISC_PROFILE_UNIT)
         set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32),
-                               "previous_layer_depth": count})
+                               "previous_layer_depth": count,
+                               "disc_profile_table": DISC_PROFILE_UNIT})
         draw_splats(program, geometry, frame_values, ranges)
         ctx.disable(moderngl.BLEND)
 

@@ -17,13 +17,14 @@ from dofsplat.constants import (
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
 )
+from dofsplat.disc_profile import disc_profile
 from dofsplat.frame import Frame
 from dofsplat.reference.setup import ScreenSplats
 
 
 @dataclass
 class Fragments:
-    """Every fragment inside a splat's 3-sigma cutoff (twin of splat.geom + splat_weight())."""
+    """Every fragment inside a splat's cutoff (twin of splat.geom + kernel_profile())."""
 
     pixel: np.ndarray  # (F,) flat index y * W + x
     splat: np.ndarray  # (F,) splat index
@@ -52,15 +53,16 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
     d = frag_px - screen.center_px[splat]
     a, b, cc = screen.conic[splat].T
     r2 = d[:, 0] ** 2 * a + 2 * d[:, 0] * d[:, 1] * b + d[:, 1] ** 2 * cc
-    keep = r2 <= KERNEL_CUTOFF_SIGMA**2
-    splat, frag_px, r2 = splat[keep], frag_px[keep], r2[keep]
-    weight = screen.amplitude[splat] * np.exp(-0.5 * r2)
+    disc = screen.disc_radius_sigmas[splat]
+    keep = r2 <= (disc + KERNEL_CUTOFF_SIGMA) ** 2
+    splat, frag_px, r2, disc = splat[keep], frag_px[keep], r2[keep], disc[keep]
+    weight = screen.amplitude[splat] * disc_profile(r2, disc)
     depth = fragment_view_depth(screen, splat, frag_px, frame)
     return Fragments(
         pixel=(y[keep] * w + x[keep]),
         splat=splat,
         weight=weight,
-        inside_disc=r2 <= 1.0 / SIGMA_PER_RADIUS**2,
+        inside_disc=r2 <= (disc + 1.0 / SIGMA_PER_RADIUS) ** 2,
         view_depth=depth,
         depth_range=screen.depth_range[splat],
     )

@@ -1,12 +1,14 @@
 """NumPy twin of the splat setup stage (shaders/splat.vert): per splat, culling, shading,
-projection, the DOF-widened screen covariance, its amplitude, the screen bound and the
-same-surface depth range. Float64 throughout; the GPU computes the same in float32."""
+projection, the CoC-blurred screen kernel (shape, conic, amplitude, disc radius in kernel
+sigmas), the screen bound and the same-surface depth range. Float64 throughout; the GPU computes
+the same in float32."""
 
 from dataclasses import dataclass
 
 import numpy as np
 
 from dofsplat.constants import (
+    DISC_RADIUS_SIGMAS_LIMIT,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
     MAX_BOUND_VIEWPORTS,
@@ -34,10 +36,10 @@ class ScreenSplats:
     """What the setup stage hands the rasteriser, one row per splat (the vs_* outputs)."""
 
     center_px: np.ndarray  # (N, 2) GL window coordinates (y up)
-    screen_covariance: np.ndarray  # (N, 3) V as (Vxx, Vxy, Vyy)
+    screen_covariance: np.ndarray  # (N, 3) the kernel's shape V as (Vxx, Vxy, Vyy)
     conic: np.ndarray  # (N, 3) V^-1 as (a, b, c)
-    amplitude: np.ndarray  # (N,) rho at the centre
-    half_extent_px: np.ndarray  # (N, 2) conservative 3-sigma bound
+    amplitude: np.ndarray  # (N,) rho at the centre per unit profile
+    half_extent_px: np.ndarray  # (N, 2) conservative bound (disc + 3 sigmas)
     color: np.ndarray  # (N, 3) shaded linear colour
     opacity: np.ndarray  # (N,)
     view_depth: np.ndarray  # (N,) centre view depth z
@@ -46,6 +48,7 @@ class ScreenSplats:
     eye_axis_u: np.ndarray  # (N, 3)
     eye_axis_v: np.ndarray  # (N, 3)
     coc_radius_px: np.ndarray  # (N,)
+    disc_radius_sigmas: np.ndarray  # (N,) the CoC disc's radius in kernel sigmas (0: Gaussian)
     visible: np.ndarray  # (N,) bool
 
     def __len__(self) -> int:
@@ -90,6 +93,24 @@ def shade(splats: np.ndarray, normal: np.ndarray, to_eye: np.ndarray, frame: Fra
     return out
 
 
+def kernel_shape(vxx: np.ndarray, vxy: np.ndarray, vyy: np.ndarray, coc_px: np.ndarray,
+                 lod_blur_px2: np.ndarray, frame: Frame):
+    """The blurred kernel's shape (Vxx, Vxy, Vyy) and its disc radius in kernel sigmas b, from
+    the un-blurred footprint V0 and the CoC radius (px), as splat.vert's kernel_shape(): the
+    Gaussian kernel adds (kappa R)^2 less a coarse node's own blur (b = 0); the disc kernel is
+    the affine image of the isotropic disc (*) Gaussian with V0's second moment plus R^2/4 and
+    b = R / sqrt(tr(V0) / 2)."""
+    if not frame.disc_kernel:
+        dof = np.maximum((frame.kappa * coc_px) ** 2 - lod_blur_px2, 0.0)
+        return vxx + dof, vxy, vyy + dof, np.zeros_like(coc_px)
+    disc = coc_px > 0
+    edge_variance = np.maximum(0.5 * (vxx + vyy), 1e-30)
+    b = np.where(disc, np.minimum(coc_px / np.sqrt(edge_variance), DISC_RADIUS_SIGMAS_LIMIT), 0.0)
+    shrink = 1.0 / (1.0 + 0.25 * b * b)
+    disc_variance = 0.25 * coc_px**2
+    return (vxx + disc_variance) * shrink, vxy * shrink, (vyy + disc_variance) * shrink, b
+
+
 def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material()) -> ScreenSplats:
     """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
     position = splats["position"].astype(np.float64)
@@ -129,11 +150,9 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     half_trace = 0.5 * (a + d)
     lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
     lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
-    residual = np.maximum((frame.kappa * coc_px) ** 2 - lod_variance * lambda_max, 0.0)
-    isotropic = frame.prefilter_variance + residual
-    vxx = jxu**2 + jxv**2 + isotropic
-    vxy = jxu * jyu + jxv * jyv
-    vyy = jyu**2 + jyv**2 + isotropic
+    vxx, vxy, vyy, disc_sigmas = kernel_shape(
+        jxu**2 + jxv**2 + frame.prefilter_variance, jxu * jyu + jxv * jyv,
+        jyu**2 + jyv**2 + frame.prefilter_variance, coc_px, lod_variance * lambda_max, frame)
     det_v = vxx * vyy - vxy**2
     visible &= det_v > 0
     safe_det = np.where(det_v > 0, det_v, 1.0)
@@ -146,7 +165,8 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     viewport = np.array([frame.width, frame.height], np.float64)
     center = 0.5 * viewport + frame.eta * (eye[:, :2] / zc[:, None] + frame.lens_shift)
     half = np.minimum(
-        KERNEL_CUTOFF_SIGMA * np.sqrt(np.stack([vxx, vyy], axis=1)), MAX_BOUND_VIEWPORTS * viewport
+        (disc_sigmas + KERNEL_CUTOFF_SIGMA)[:, None] * np.sqrt(np.stack([vxx, vyy], axis=1)),
+        MAX_BOUND_VIEWPORTS * viewport,
     )
     visible &= np.all(np.abs(center - 0.5 * viewport) < 0.5 * viewport + half, axis=1)
 
@@ -175,5 +195,6 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
         eye_axis_u=eu,
         eye_axis_v=ev,
         coc_radius_px=coc_px,
+        disc_radius_sigmas=disc_sigmas,
         visible=visible,
     )

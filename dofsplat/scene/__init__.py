@@ -36,6 +36,8 @@ class RenderSettings:
     prefilter_variance: float = DEFAULT_PREFILTER_VARIANCE  # px^2
     ambient: float = 0.1  # Phong ambient term, times the surfel colour
     lod: bool = True  # level of detail driven by the blur (dofsplat.lod)
+    #: One of dofsplat.constants.KERNELS: the lens's disc or a Gaussian of its variance.
+    kernel: str = "disc"
     lod_bias: float = DEFAULT_LOD_BIAS  # LOD blur allowed, as a fraction of the view's variance
     #: Multiplies every splat's same-surface depth range (epsilon, DESIGN §3 and §6).
     depth_range_scale: float = 1.0

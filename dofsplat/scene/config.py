@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from dofsplat.constants import MAX_LAYERS
+from dofsplat.constants import KERNELS, MAX_LAYERS
 from dofsplat.errors import DofsplatError, input_error
 from dofsplat.io import MAX_MESH_SAMPLES, MESH_SAMPLINGS, read_model
 from dofsplat.scene import (
@@ -251,7 +251,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "focus_distance": Key(
             _LENS.focus_distance, Number(gt=0, allow_inf=True), "view depth P of the sharp plane"
         ),
-        "kappa": Key(_LENS.kappa, _POS, "CoC Gaussian sigma per CoC radius"),
+        "kappa": Key(_LENS.kappa, _POS,
+                     "CoC Gaussian sigma per CoC radius (render.kernel gaussian)"),
     },
     "render": {
         "shading": Key(_RENDER.shading, Choice(SHADINGS),
@@ -266,6 +267,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "prefilter_variance": Key(_RENDER.prefilter_variance, _NONNEG,
                                   "screen-space anti-aliasing filter variance, px^2"),
         "ambient": Key(_RENDER.ambient, _NONNEG, "phong ambient term, times the surfel colour"),
+        "kernel": Key(_RENDER.kernel, Choice(KERNELS),
+                      "CoC blur of method splat: disc: the lens's uniform disc; gaussian: a "
+                      "Gaussian of its variance (sigma = kappa R)"),
         "lod": Key(_RENDER.lod, Boolean(), "level of detail driven by the blur"),
         "lod_bias": Key(_RENDER.lod_bias, _NONNEG,
                         "LOD blur allowed, as a fraction of the blur variance (0: level 0 only)"),
@@ -588,6 +592,7 @@ OVERRIDES: dict[str, tuple[str, str, str]] = {
     "samples": ("render", "render", "samples"),
     "layers": ("render", "render", "layers"),
     "prefilter_variance": ("render", "render", "prefilter_variance"),
+    "kernel": ("render", "render", "kernel"),
     "shading": ("render", "render", "shading"),
     "lod": ("render", "render", "lod"),
     "lod_bias": ("render", "render", "lod_bias"),
