@@ -50,7 +50,7 @@ MAX_BOUND_VIEWPORTS = 1.0
 RANGE_TAN_FACTOR = 1.5
 RANGE_MIN_RADII = 1.0
 RANGE_MAX_RADII = 8.0
-RANGE_COC_FACTOR = 2.0
+RANGE_COC_FACTOR = 1.0
 #: The "radius" in the range above is the splat's extent: its disc radius plus this many
 #: prefilter sigmas in scene units (fringe fragments take the centre depth, which on a tilted
 #: surface is off by the fringe's width times tan theta, so without it a sphere seen at a

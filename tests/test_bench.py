@@ -17,6 +17,7 @@ from dofsplat.bench import ceiling as bench_ceiling
 from dofsplat.bench import lod as bench_lod
 from dofsplat.bench import scale as bench_scale
 from dofsplat.bench import trade as bench_trade
+from dofsplat.constants import PINHOLE_LAYERS
 
 POINT_KEYS = {"coc_px", "aperture_radius", "lod", "frame_ms", "warmup_ms", "frames_ms",
               "splats", "splats_per_level", "layers", "max_coc_px"}
@@ -183,7 +184,8 @@ def test_bench_ceiling_tiny_run(renderer, tmp_path):
     assert set(data["machine"]) >= MACHINE_KEYS
     pinhole, blurred = data["points"]
     assert (pinhole["frame"], blurred["frame"]) == ("pinhole", "blurred")
-    assert pinhole["layers"] == 1 and pinhole["splat_draws"] == 2
+    # the pinhole view spends its PINHOLE_LAYERS visibility passes, then one accumulation
+    assert pinhole["layers"] == PINHOLE_LAYERS and pinhole["splat_draws"] == PINHOLE_LAYERS + 1
     assert blurred["layers"] > 1 and blurred["splat_draws"] > pinhole["splat_draws"]
     assert blurred["max_coc_px"] == pytest.approx(0.1 * 64, rel=0.1)
     for p in data["points"]:

@@ -13,7 +13,7 @@ from conftest import CARD_OVER_WALL, make_scene, psnr
 from scipy.ndimage import binary_erosion
 
 from dofsplat.cli import main as cli_main
-from dofsplat.constants import DEFAULT_LAYER_CAP
+from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import renderer as renderer_module
 from dofsplat.gl.passes import SplatGeometry
@@ -113,7 +113,8 @@ def test_grazing_angles_are_finite(renderer, angle_deg):
 
 
 def test_sub_pixel_and_larger_than_screen_splats(renderer):
-    tiny = _plane_model(z=-30.0, size=2.0, spacing=0.004)  # ~0.02 px surfels, far away
+    # ~0.015 px surfels, far away, in a plane 9 px wide (its centre pixels are whole)
+    tiny = _plane_model(z=-30.0, size=6.0, spacing=0.01)
     image = _finite(renderer.render(_scene_of(tiny)))
     assert image[..., 3].max() > 0.99  # still covered: the prefilter keeps them >= ~1 px
     huge = _plane_model(z=1.9, size=0.3, spacing=0.1, radius=0.1)  # 0.1 from the eye: >> screen
@@ -196,23 +197,25 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     """epsilon far below the depth spread of neighbouring splats (scale 1e-3: ~3e-5 scene units
     against ~1e-2 between neighbours on the sphere's flanks) keeps in each layer only the
     fragments within 2 epsilon of the nearest one: a sliver of the coverage, too thin to be
-    merged with the next. Pinhole (one layer, bounded by the discs): where a sliver stays under
-    OPAQUE_COVERAGE the background shows through, mean coverage inside the sphere 1.00 -> 0.77.
-    Blurred (four layers, bounded by every fragment, fringes included): the layers run out on
-    fringe slivers and the sphere nearly vanishes, 0.995 -> 0.04. Finite throughout, and the
-    GPU agrees with the reference (the layer bounds are float32, see visibility.frag)."""
+    merged with the next. The layers (two pinhole, four blurred) run out on slivers and the
+    sphere all but vanishes: mean coverage inside it 1.00 -> 0.02 (pinhole), 0.995 -> 0.04
+    (blurred). Finite throughout, and the GPU agrees with the reference (the layer bounds are
+    float32, see visibility.frag). (With render.layers = 1 the single layer is bounded by the
+    discs and thresholded at OPAQUE_COVERAGE: holes only where a sliver stays under it.)"""
     scene = dataclasses.replace(make_scene(SPHERE), lens=Lens(**lens))
     yy, xx = np.mgrid[0:48, 0:64]
     inside = np.hypot(xx + 0.5 - 32, yy + 0.5 - 24) < 12
     default = _finite(_matches_reference(renderer, scene))
     tiny = _finite(_matches_reference(renderer, apply_overrides(scene, depth_range_scale=1e-3)))
     assert default[inside, 3].mean() > 0.99
-    if lens:
-        assert tiny[inside, 3].mean() < 0.2
-        renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
-        assert renderer.stats["layers"] == DEFAULT_LAYER_CAP  # every layer spent on slivers
-    else:
-        assert 0.5 < tiny[inside, 3].mean() < 0.9
+    assert tiny[inside, 3].mean() < 0.2
+    renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
+    # every layer spent on slivers
+    assert renderer.stats["layers"] == (DEFAULT_LAYER_CAP if lens else PINHOLE_LAYERS)
+    if not lens:
+        single = _finite(_matches_reference(renderer, apply_overrides(
+            scene, depth_range_scale=1e-3, layers=1)))
+        assert 0.5 < single[inside, 3].mean() < 0.9
 
 
 @pytest.mark.parametrize("lens", [{}, BLURRED], ids=["pinhole", "blurred"])
@@ -378,12 +381,13 @@ def test_ten_million_surfels_render_without_crash(renderer):
     buffer past 3.6e7 splats); records are built in batches and the statistics read the
     positions in batches, so the peak is the data itself, 0.6 GB of surfels, 0.6 GB of records
     and llvmpipe's 0.6 GB copy, plus ~2 GB that llvmpipe holds binning the frame's 2 x 10^7
-    triangles: ~4 GB peak resident in a fresh process, 25-45 s for this test (the frame
-    13-27 s, two passes of 7e7 fragments). With LOD the hierarchy build adds 31 s and a
+    triangles: ~4 GB peak resident in a fresh process, 35-60 s for this test (the frame
+    20-40 s, three passes of 7e7 fragments: the pinhole view's two visibility passes and one
+    accumulation). With LOD the hierarchy build adds 31 s and a
     5.4 GB peak (1.33e7 nodes) the first time, then reloads from its cache."""
     side = 3163
-    spacing = 2.0 / side
-    grid = (np.arange(side) + 0.5) * spacing - 1.0
+    spacing = 2.2 / side  # x, y in [-1.1, 1.1]: 4 px beyond the view's sides, edge fringe unseen
+    grid = (np.arange(side) + 0.5) * spacing - 1.1
     position = np.zeros((side * side, 3))
     position[:, 0] = np.tile(grid, side)
     position[:, 1] = np.repeat(grid, side)

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from conftest import make_scene, psnr
 
+from dofsplat.constants import PINHOLE_LAYERS
+
 W, H = 120, 90
 
 
@@ -117,11 +119,12 @@ def test_three_surfaces_overlapping_in_depth(renderer):
 
 
 def test_layers_only_as_needed(renderer):
-    """One layer for an opaque pinhole frame; more under blur or transparency; --layers caps."""
+    """PINHOLE_LAYERS for an opaque pinhole frame (a silhouette's fringe over what lies behind
+    it); up to DEFAULT_LAYER_CAP under blur or transparency; --layers caps."""
     opaque = [_card(1.0, -1.0, 0.0, [0.9, 0.3, 0.1], [0.9, 0.8, 0.1]),
               _card(3.0, -2.0, 2.0, [0.1, 0.4, 0.9], [0.9, 0.9, 0.9], spacing=0.03)]
     renderer.render(_scene(opaque, aperture=0.0, focus=3.0))
-    assert renderer.stats["layers"] == 1
+    assert renderer.stats["layers"] == PINHOLE_LAYERS
     renderer.render(_scene(opaque, aperture=0.06, focus=3.0))
     assert 2 <= renderer.stats["layers"] <= 4
     see_through = [dict(opaque[0], opacity=0.5), opaque[1]]

@@ -13,20 +13,24 @@ import numpy as np
 import pytest
 from conftest import CARD_OVER_WALL, make_scene
 
+from dofsplat.constants import PINHOLE_LAYERS
 from dofsplat.reference import render_view, splat_setup
 from dofsplat.reference.setup import Material
 from dofsplat.scene.camera import Lens
 from dofsplat.splats import scene_splats
 
+#: (lens, CoC kernel): the disc kernel (the default) at two blurs, the Gaussian at one.
 LENSES = {
-    "pinhole": Lens(),
-    "blurred_near": Lens(aperture_radius=0.15, focus_distance=3.0),
-    "blurred_far": Lens(aperture_radius=0.1, focus_distance=2.0),
+    "pinhole": (Lens(), "disc"),
+    "blurred_near": (Lens(aperture_radius=0.15, focus_distance=3.0), "disc"),
+    "blurred_far": (Lens(aperture_radius=0.1, focus_distance=2.0), "disc"),
+    "blurred_far_gaussian": (Lens(aperture_radius=0.1, focus_distance=2.0), "gaussian"),
 }
 
 
-def _scene(lens: Lens, shading: str = "unlit"):
-    data = {**CARD_OVER_WALL, "render": {"shading": shading}}
+def _scene(lens_kernel: tuple[Lens, str], shading: str = "unlit"):
+    lens, kernel = lens_kernel
+    data = {**CARD_OVER_WALL, "render": {"shading": shading, "kernel": kernel}}
     if shading == "phong":
         data["light"] = [{"direction": [-0.3, -0.5, -1.0], "intensity": 0.9},
                          {"position": [1.0, 1.0, 2.0], "color": [1.0, 0.9, 0.8]}]
@@ -53,7 +57,7 @@ def test_setup_stage_matches_reference(renderer, lens_name, shading):
     assert ref_visible.sum() > 1000
     v = ref_visible
     for name in ("center_px", "screen_covariance", "conic", "amplitude", "half_extent_px",
-                 "color", "view_depth", "depth_range", "coc_radius_px"):
+                 "color", "view_depth", "depth_range", "coc_radius_px", "disc_radius_sigmas"):
         ref = np.concatenate([getattr(p, name) for p in parts])[v]
         got = getattr(gpu, name)[v]
         scale = np.abs(ref).max()
@@ -68,7 +72,8 @@ def test_layers_match_reference(renderer, lens_name):
     ref = render_view(scene, scene_splats(scene), frame)
     assert len(gpu.color_weights) == len(ref.color_weights) >= 1
     if lens_name == "pinhole":
-        assert len(ref.color_weights) == 1  # an opaque pinhole view needs one layer
+        # an opaque pinhole view: the surfaces, and behind the card's silhouette fringe the wall
+        assert len(ref.color_weights) == PINHOLE_LAYERS
     else:
         assert len(ref.color_weights) >= 2  # the blurred card's fringe is a layer of its own
     for i, (g, r) in enumerate(zip(gpu.color_weights, ref.color_weights, strict=True)):
