@@ -47,6 +47,10 @@ MAX_BOUND_VIEWPORTS = 1.0
 #: below, a large factor merges a blurred object with the floor behind it into one layer (blend
 #: instead of occlusion). Against accum (128 samples) on the default scene at 200x150:
 #: factor 6 -> 28.0 dB, 1 -> 31.0 dB, 2 -> 31.7 dB (with LAYER_MERGE_RANGES 0.5), 0 -> 22.0 dB.
+#: Against an accum whose pinhole views resolve silhouettes (PINHOLE_LAYERS, no threshold) and
+#: with the disc kernel (160x120, 256 samples, CoC 2 / 8 / 32 px): factor 2 -> 42.7 / 33.5 /
+#: 27.7 dB, 1 -> 42.9 / 36.1 / 28.6 dB, 0.5 -> 42.9 / 36.0 / 27.2 dB: 2 merged a blurred sphere's
+#: lower half with the floor behind it (the floor showed through it).
 RANGE_TAN_FACTOR = 1.5
 RANGE_MIN_RADII = 1.0
 RANGE_MAX_RADII = 8.0

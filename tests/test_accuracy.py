@@ -1,9 +1,9 @@
 """The fast method against the lens-sampling ground truth (accum, N = 256).
 
-What the thresholds rest on: the fast method replaces each point's uniform CoC disc by a
-Gaussian of the same variance (kappa = 0.5), so textures under strong blur keep a little more
-or less contrast than under the disc, and partial occlusion is approximated by layers; the
-measured PSNRs are printed (pytest -s) and the thresholds sit a couple of dB below them.
+What the thresholds rest on: the fast method blurs each splat by the lens's disc (the default
+kernel; an anisotropic footprint's disc is approximated, see README "Where we depart"), and
+partial occlusion is approximated by layers; the measured PSNRs are printed (pytest -s) and the
+thresholds sit a couple of dB below them.
 """
 
 import dataclasses
