@@ -29,6 +29,9 @@ DISC_PROFILE_STEP = 1.0 / 16.0
 #: Largest disc radius in kernel sigmas (a CoC of 10^4 sigmas has an edge 1e-4 of its radius:
 #: already hard); keeps the kernel's shape finite when a footprint's sigma is ~0 (prefilter 0).
 DISC_RADIUS_SIGMAS_LIMIT = 1e4
+#: Largest CoC slope |grad R| (px per px) of the lens-shear weight (splat.vert): beyond it the
+#: linearised lens shear folds over; a floor seen at grazing angles reaches ~1-2.
+COC_SLOPE_LIMIT = 4.0
 #: Texture unit of the profile table in the accumulation pass (past the layer bounds').
 DISC_PROFILE_UNIT = 8
 
@@ -94,6 +97,10 @@ OPAQUE_COVERAGE = 0.25
 #: (a range-based rule rather than a fraction of depth, so that a transparent sheet close in
 #: front of a wall is not merged with it; 0.5 measured best of 0.5 / 1 / 1.5, see above).
 LAYER_MERGE_RANGES = 0.5
+#: ... and when their coverages add up to at most 1 plus this: pieces of one surface split over
+#: layers sum to about its coverage (1 inside, within the area weights' ripple), while two
+#: surfaces that each cover the pixel, one behind the other, sum to about 2 (occlusion).
+MERGE_COVERAGE_SLACK = 0.25
 
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the
@@ -129,6 +136,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "DISC_PROFILE_MAX_SIGMAS": DISC_PROFILE_MAX_SIGMAS,
     "DISC_PROFILE_STEP": DISC_PROFILE_STEP,
     "DISC_RADIUS_SIGMAS_LIMIT": DISC_RADIUS_SIGMAS_LIMIT,
+    "COC_SLOPE_LIMIT": COC_SLOPE_LIMIT,
     "SIGMA_PER_RADIUS": SIGMA_PER_RADIUS,
     "RANGE_TAN_FACTOR": RANGE_TAN_FACTOR,
     "RANGE_MIN_RADII": RANGE_MIN_RADII,
@@ -140,6 +148,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "LARGEST_BOUND": LARGEST_BOUND,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
+    "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,
     "MAX_LIGHTS": MAX_LIGHTS,
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
     "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,

@@ -1,7 +1,7 @@
 // Accumulation pass (NumPy twin: dofsplat.reference.passes.accumulation_pass, per layer): once
 // the visibility passes have bounded a group of up to LAYERS_PER_PASS layers, one draw assigns
 // each fragment to the first layer whose bound its near end (depth - range) does not pass, and
-// adds (rho c, rho) and (rho depth, rho opacity, rho range, rho) to that layer's pair of targets
+// adds (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) to that layer's pair of targets
 // with additive blending (zero to the others). One pass per group instead of one per layer: each
 // fragment is rasterised and shaded once. The first target may be float16
 // (render.accumulation_precision); the second is always float32 and carries its own rho, so that
@@ -25,9 +25,9 @@ void main() {
         if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
     }
     if (layer < 0) discard;  // behind the last layer peeled
-    float rho = fs_amplitude * kernel_profile(r2);
+    float rho = fs_amplitude * kernel_profile(r2) * lens_shear_weight();
     vec4 color_weight = vec4(rho * fs_color, rho);
-    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_depth_range, rho);
+    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_merge_range, rho);
     for (int i = 0; i < LAYERS_PER_PASS; ++i) {
         out_layers[2 * i] = i == layer ? color_weight : vec4(0.0);
         out_layers[2 * i + 1] = i == layer ? depth_opacity_range : vec4(0.0);

@@ -41,7 +41,8 @@ void main() {
         if (dor.w < EMPTY_COVERAGE) continue;
         bool same_surface = group_dor.w >= EMPTY_COVERAGE
             && dor.x / dor.w - group_dor.x / group_dor.w
-               <= LAYER_MERGE_RANGES * (dor.z / dor.w + group_dor.z / group_dor.w);
+               <= LAYER_MERGE_RANGES * (dor.z / dor.w + group_dor.z / group_dor.w)
+            && group_dor.w + dor.w <= 1.0 + MERGE_COVERAGE_SLACK;
         if (!same_surface && group_dor.w >= EMPTY_COVERAGE) {
             composite(group_cw, group_dor);
             group_cw = vec4(0.0);

@@ -13,10 +13,12 @@ in vec3 vs_color[];
 in float vs_opacity[];
 in float vs_view_depth[];
 in float vs_depth_range[];
+in float vs_merge_range[];
 in vec3 vs_eye_position[];
 in vec3 vs_eye_axis_u[];
 in vec3 vs_eye_axis_v[];
 in float vs_disc_radius_sigmas[];
+in vec2 vs_coc_weight_slope[];
 in float vs_visible[];
 
 flat out vec2 fs_center_px;
@@ -26,10 +28,12 @@ flat out vec3 fs_color;
 flat out float fs_opacity;
 flat out float fs_view_depth;
 flat out float fs_depth_range;
+flat out float fs_merge_range;
 flat out vec3 fs_eye_position;
 flat out vec3 fs_eye_axis_u;
 flat out vec3 fs_eye_axis_v;
 flat out float fs_disc_radius_sigmas;
+flat out vec2 fs_coc_weight_slope;
 
 void main() {
     if (vs_visible[0] < 0.5) return;
@@ -44,10 +48,12 @@ void main() {
         fs_opacity = vs_opacity[0];
         fs_view_depth = vs_view_depth[0];
         fs_depth_range = vs_depth_range[0];
+        fs_merge_range = vs_merge_range[0];
         fs_eye_position = vs_eye_position[0];
         fs_eye_axis_u = vs_eye_axis_u[0];
         fs_eye_axis_v = vs_eye_axis_v[0];
         fs_disc_radius_sigmas = vs_disc_radius_sigmas[0];
+        fs_coc_weight_slope = vs_coc_weight_slope[0];
         EmitVertex();
     }
     EndPrimitive();

@@ -39,11 +39,13 @@ out vec3 vs_color;
 out float vs_opacity;
 out float vs_view_depth;
 out float vs_depth_range;
+out float vs_merge_range;
 out vec3 vs_eye_position;
 out vec3 vs_eye_axis_u;
 out vec3 vs_eye_axis_v;
 out vec3 vs_screen_covariance;
 out float vs_coc_radius_px;
+out vec2 vs_coc_weight_slope;
 out float vs_disc_radius_sigmas;
 out float vs_visible;
 
@@ -86,6 +88,27 @@ vec4 kernel_shape(mat2 V0, float coc_px, float lod_blur_px2) {
     float disc_variance = 0.25 * coc_px * coc_px;
     return vec4((V0[0][0] + disc_variance) * shrink, V0[0][1] * shrink,
                 (V0[1][1] + disc_variance) * shrink, b);
+}
+
+// The lens-shear weight slope (1/px): a blurred splat's kernel is weighted by
+// max(1 + dot(d, slope), 0) at offset d from its centre. Why: the lens point u moves the splat's
+// image by s u (s = the signed CoC radius), and where s varies across the surface the area the
+// splat covers in that view is its centre-view area times 1 + u . grad(s); with the same weight
+// in every view the splats of a surface whose blur changes from pixel to pixel (a receding floor)
+// cover a pixel up to 1 + |grad R|^2 / 4 times instead of once. E[u | d] is d R / (R^2 + 4 s^2)
+// (s^2 the footprint's mean variance) in the disc's own units, which gives the slope
+//   grad R * R / (R^2 + 4 s^2),   grad R = (dR/dz) grad z = C sign(1/z - 1/P) n.xy / (eta n.p)
+// on the splat's tangent plane (grad z = -z^2 n.xy / (eta n.p), C = coc_per_inverse_depth).
+vec2 coc_weight_slope(vec3 eye, vec3 eye_normal, float z, float coc_px, mat2 V0) {
+    float n_dot_p = dot(eye_normal, eye);
+    if (coc_px <= 0.0 || abs(n_dot_p) < 1e-12 * length(eye)) return vec2(0.0);
+    vec2 grad_coc = coc_per_inverse_depth * sign(1.0 / z - inverse_focus) * eye_normal.xy
+                  / (eta * n_dot_p);
+    // Beyond a slope of COC_SLOPE_LIMIT px per px the linearisation folds: keep it finite.
+    float steep = length(grad_coc);
+    grad_coc *= steep > COC_SLOPE_LIMIT ? COC_SLOPE_LIMIT / steep : 1.0;
+    float mean_variance = 0.5 * (V0[0][0] + V0[1][1]);
+    return grad_coc * coc_px / (coc_px * coc_px + 4.0 * mean_variance);
 }
 
 void main() {
@@ -133,6 +156,8 @@ void main() {
     vs_conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
     vs_amplitude = in_area * det_j_unit / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
     vs_disc_radius_sigmas = shape.w;
+    vec3 eye_normal = mat3(view_from_local) * normal;
+    vs_coc_weight_slope = coc_weight_slope(eye, eye_normal, zc, coc_px, V0);
     vs_half_extent_px = min((shape.w + KERNEL_CUTOFF_SIGMA) * sqrt(vec2(V[0][0], V[1][1])),
                             MAX_BOUND_VIEWPORTS * viewport_px);
     visible = visible && all(lessThan(abs(vs_center_px - 0.5 * viewport_px),
@@ -146,10 +171,12 @@ void main() {
                  + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
     float cos_theta = max(facing, 1e-6);
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
-    float depth_range = clamp(RANGE_TAN_FACTOR * extent * tan_theta,
-                              RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent)
-                      + RANGE_COC_FACTOR * coc_px * zc / eta;
-    vs_depth_range = depth_range_scale * depth_range;
+    float angle_factor = clamp(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII);
+    float coc_extent = coc_px * zc / eta;  // the CoC radius in scene units
+    vs_depth_range = depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent);
+    // Merge range (the resolve's same-surface test): the depths a surface's own blurred
+    // contributions to one pixel span, from splats up to a CoC radius away along its slope.
+    vs_merge_range = depth_range_scale * angle_factor * (extent + coc_extent);
 
     vs_color = shade(normal, to_eye);
     vs_opacity = in_opacity;

@@ -6,10 +6,12 @@ flat in vec3 fs_color;
 flat in float fs_opacity;
 flat in float fs_view_depth;
 flat in float fs_depth_range;
+flat in float fs_merge_range;
 flat in vec3 fs_eye_position;
 flat in vec3 fs_eye_axis_u;
 flat in vec3 fs_eye_axis_v;
 flat in float fs_disc_radius_sigmas;  // the CoC disc's radius in kernel sigmas (0: Gaussian)
+flat in vec2 fs_coc_weight_slope;     // the lens-shear weight slope (splat.vert), 1/px
 
 uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
 // The disc kernel's profile (dofsplat.disc_profile.disc_profile_table): texel (i, j) holds
@@ -44,6 +46,11 @@ float normal_cdf(float x) {
     float poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027
                                                                          + t * 1.061405429))));
     return 0.5 + 0.5 * sign(x) * (1.0 - poly * exp(-z * z));
+}
+
+// The lens-shear weight of this fragment (splat.vert's coc_weight_slope()).
+float lens_shear_weight() {
+    return max(1.0 + dot(gl_FragCoord.xy - fs_center_px, fs_coc_weight_slope), 0.0);
 }
 
 // The kernel's value per unit amplitude at Mahalanobis radius^2 r2 (twin:

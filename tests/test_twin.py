@@ -57,7 +57,8 @@ def test_setup_stage_matches_reference(renderer, lens_name, shading):
     assert ref_visible.sum() > 1000
     v = ref_visible
     for name in ("center_px", "screen_covariance", "conic", "amplitude", "half_extent_px",
-                 "color", "view_depth", "depth_range", "coc_radius_px", "disc_radius_sigmas"):
+                 "color", "view_depth", "depth_range", "merge_range", "coc_radius_px",
+                 "disc_radius_sigmas", "coc_weight_slope"):
         ref = np.concatenate([getattr(p, name) for p in parts])[v]
         got = getattr(gpu, name)[v]
         scale = np.abs(ref).max()

@@ -30,10 +30,12 @@ SETUP_VARYINGS = (
     ("opacity", 1),
     ("view_depth", 1),
     ("depth_range", 1),
+    ("merge_range", 1),
     ("eye_position", 3),
     ("eye_axis_u", 3),
     ("eye_axis_v", 3),
     ("coc_radius_px", 1),
+    ("coc_weight_slope", 2),
     ("disc_radius_sigmas", 1),
     ("visible", 1),
 )

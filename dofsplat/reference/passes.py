@@ -14,6 +14,7 @@ from dofsplat.constants import (
     KERNEL_CUTOFF_SIGMA,
     LARGEST_BOUND,
     LAYER_MERGE_RANGES,
+    MERGE_COVERAGE_SLACK,
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
 )
@@ -32,6 +33,7 @@ class Fragments:
     inside_disc: np.ndarray  # (F,) bool: within the splat's disc on screen (r^2 <= radius^2)
     view_depth: np.ndarray  # (F,) fragment_view_depth()
     depth_range: np.ndarray  # (F,)
+    merge_range: np.ndarray  # (F,)
 
 
 def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
@@ -56,7 +58,8 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
     disc = screen.disc_radius_sigmas[splat]
     keep = r2 <= (disc + KERNEL_CUTOFF_SIGMA) ** 2
     splat, frag_px, r2, disc = splat[keep], frag_px[keep], r2[keep], disc[keep]
-    weight = screen.amplitude[splat] * disc_profile(r2, disc)
+    shear = 1.0 + np.sum((frag_px - screen.center_px[splat]) * screen.coc_weight_slope[splat], 1)
+    weight = screen.amplitude[splat] * disc_profile(r2, disc) * np.maximum(shear, 0.0)
     depth = fragment_view_depth(screen, splat, frag_px, frame)
     return Fragments(
         pixel=(y[keep] * w + x[keep]),
@@ -65,6 +68,7 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
         inside_disc=r2 <= (disc + 1.0 / SIGMA_PER_RADIUS) ** 2,
         view_depth=depth,
         depth_range=screen.depth_range[splat],
+        merge_range=screen.merge_range[splat],
     )
 
 
@@ -117,7 +121,7 @@ def visibility_pass(frags: Fragments, frame: Frame, previous_layer_depth: np.nda
 def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
                       previous_layer_depth: np.ndarray | None,
                       layer_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sums of (rho c, rho) and (rho depth, rho opacity, rho range, rho) over the fragments of
+    """Sums of (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) over the fragments of
     this layer: not taken by an earlier layer, near end at or in front of the layer's bound.
 
     Exact (float64) whatever ``render.accumulation_precision`` says: GL leaves the rounding of
@@ -134,7 +138,7 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
     for channel, values in enumerate([*(rho[:, None] * screen.color[s]).T, rho]):
         color_weight[:, channel] = np.bincount(px, values, minlength=n)
     for channel, values in enumerate(
-        [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.depth_range[keep], rho]
+        [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.merge_range[keep], rho]
     ):
         depth_opacity_range[:, channel] = np.bincount(px, values, minlength=n)
     shape = (frame.height, frame.width, 4)
@@ -171,6 +175,7 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         gw = np.where(open_group, group_dor[..., 3], 1.0)
         gap = dor[..., 0] / w - group_dor[..., 0] / gw
         same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
+        same &= group_dor[..., 3] + dor[..., 3] <= 1.0 + MERGE_COVERAGE_SLACK
         close = present & open_group & ~same
         composite(close)
         group_cw[close] = 0

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dofsplat.constants import (
+    COC_SLOPE_LIMIT,
     DISC_RADIUS_SIGMAS_LIMIT,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
@@ -43,12 +44,14 @@ class ScreenSplats:
     color: np.ndarray  # (N, 3) shaded linear colour
     opacity: np.ndarray  # (N,)
     view_depth: np.ndarray  # (N,) centre view depth z
-    depth_range: np.ndarray  # (N,) same-surface depth range
+    depth_range: np.ndarray  # (N,) same-surface depth range (the layer peel's)
+    merge_range: np.ndarray  # (N,) the resolve's same-surface range
     eye_position: np.ndarray  # (N, 3)
     eye_axis_u: np.ndarray  # (N, 3)
     eye_axis_v: np.ndarray  # (N, 3)
     coc_radius_px: np.ndarray  # (N,)
     disc_radius_sigmas: np.ndarray  # (N,) the CoC disc's radius in kernel sigmas (0: Gaussian)
+    coc_weight_slope: np.ndarray  # (N, 2) the lens-shear weight slope, 1/px
     visible: np.ndarray  # (N,) bool
 
     def __len__(self) -> int:
@@ -111,6 +114,21 @@ def kernel_shape(vxx: np.ndarray, vxy: np.ndarray, vyy: np.ndarray, coc_px: np.n
     return (vxx + disc_variance) * shrink, vxy * shrink, (vyy + disc_variance) * shrink, b
 
 
+def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
+                     coc_px: np.ndarray, mean_variance: np.ndarray, frame: Frame) -> np.ndarray:
+    """The lens-shear weight slope of each splat, as splat.vert's coc_weight_slope()."""
+    n_dot_p = np.sum(eye_normal * eye, axis=1)
+    ok = (coc_px > 0) & (np.abs(n_dot_p) >= 1e-12 * np.linalg.norm(eye, axis=1))
+    safe = np.where(ok, n_dot_p, 1.0)
+    grad = (frame.coc_per_inverse_depth * np.sign(1.0 / z - frame.inverse_focus) / (
+        frame.eta * safe))[:, None] * eye_normal[:, :2]
+    steep = np.linalg.norm(grad, axis=1)
+    grad *= np.where(steep > COC_SLOPE_LIMIT, COC_SLOPE_LIMIT / np.maximum(steep, 1e-300), 1.0)[
+        :, None]
+    slope = grad * (coc_px / (coc_px**2 + 4.0 * mean_variance))[:, None]
+    return np.where(ok[:, None], slope, 0.0)
+
+
 def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material()) -> ScreenSplats:
     """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
     position = splats["position"].astype(np.float64)
@@ -150,9 +168,12 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     half_trace = 0.5 * (a + d)
     lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
     lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
+    v0xx = jxu**2 + jxv**2 + frame.prefilter_variance
+    v0yy = jyu**2 + jyv**2 + frame.prefilter_variance
     vxx, vxy, vyy, disc_sigmas = kernel_shape(
-        jxu**2 + jxv**2 + frame.prefilter_variance, jxu * jyu + jxv * jyv,
-        jyu**2 + jyv**2 + frame.prefilter_variance, coc_px, lod_variance * lambda_max, frame)
+        v0xx, jxu * jyu + jxv * jyv, v0yy, coc_px, lod_variance * lambda_max, frame)
+    weight_slope = coc_weight_slope(eye, _rows(m[:3, :3], normal), zc, coc_px, 0.5 * (v0xx + v0yy),
+                             frame)
     det_v = vxx * vyy - vxy**2
     visible &= det_v > 0
     safe_det = np.where(det_v > 0, det_v, 1.0)
@@ -176,10 +197,10 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     )
     cos_theta = np.maximum(facing, 1e-6)
     tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
-    depth_range = np.clip(
-        RANGE_TAN_FACTOR * extent * tan_theta, RANGE_MIN_RADII * extent, RANGE_MAX_RADII * extent
-    ) + RANGE_COC_FACTOR * coc_px * zc / frame.eta
-    depth_range *= frame.depth_range_scale
+    angle_factor = np.clip(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII)
+    coc_extent = coc_px * zc / frame.eta
+    depth_range = frame.depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent)
+    merge_range = frame.depth_range_scale * angle_factor * (extent + coc_extent)
 
     return ScreenSplats(
         center_px=center,
@@ -191,10 +212,12 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
         opacity=splats["opacity"][:, 0].astype(np.float64),
         view_depth=z,
         depth_range=depth_range,
+        merge_range=merge_range,
         eye_position=eye,
         eye_axis_u=eu,
         eye_axis_v=ev,
         coc_radius_px=coc_px,
         disc_radius_sigmas=disc_sigmas,
+        coc_weight_slope=weight_slope,
         visible=visible,
     )
