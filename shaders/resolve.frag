@@ -1,12 +1,14 @@
 // Resolve pass (NumPy twin: dofsplat.reference.passes.resolve_pass). Per pixel, front to back:
 // normalise each layer (colour = sum rho c / sum rho), merge consecutive layers of one surface
-// (mean depths closer than LAYER_MERGE_RANGES times their summed mean ranges: a receding or
-// blurred surface spans several layers, and compositing those "over" each other would darken
-// it), then composite the merged surfaces over the background with
+// (mean depths closer than LAYER_MERGE_RANGES times their summed mean merge ranges, and
+// coverages that add up to at most 1 + MERGE_COVERAGE_SLACK: a receding or blurred surface
+// spans several layers whose pieces add up to its coverage, and compositing those "over" each
+// other would darken it, while two surfaces each covering the pixel are an occlusion), then
+// composite the merged surfaces over the background with
 // alpha = clamp(sum rho, 0, 1) * opacity.
 // Colour and coverage come from the (sum rho c, sum rho) target, which may be float16; which
 // layers are present and which merge, and the mean depth, range and opacity, come from the
-// float32 (sum rho z, sum rho opacity, sum rho range, sum rho) target alone, so the precision
+// float32 (sum rho z, sum rho opacity, sum rho merge range, sum rho) target alone, so the precision
 // of the first never changes the layer structure.
 
 uniform sampler2D layer_color_weight[MAX_LAYERS];

@@ -7,9 +7,11 @@ and the image-space baseline (``postfilter``), each scored against ``accum`` wit
 
 Scenes: the default scene and the partial-occlusion scene with their own lenses, and a real scan
 (``igea.ply``, when present) focused on its centre with a largest CoC of ``SCAN_COC_FRACTION``
-of the image width. For each scene the summary finds the ``accum`` sample count whose error
-matches the fast method's (interpolated in log N between the two measured counts that bracket
-it) and its time, so the speed ratio is read at equal error.
+of the image width (the mild cases); then the default scene and the scan again with a largest
+CoC of ``STRONG_COC_FRACTION`` of the width (32 px at 320x240: the strong cases). For each
+scene the summary finds the ``accum`` sample count whose error matches the fast method's
+(interpolated in log N between the two measured counts that bracket it) and its time, so the
+speed ratio is read at equal error.
 
 Writes ``trade.json`` and ``trade.png`` (``trade-quick.*`` with ``--quick``).
 """
@@ -44,6 +46,8 @@ from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides
 SCENE_FILES = ("default.toml", "partial_occlusion.toml")
 #: The scan's largest CoC radius, as a fraction of the image width.
 SCAN_COC_FRACTION = 0.05
+#: The strong-blur cases' largest CoC radius, as a fraction of the image width.
+STRONG_COC_FRACTION = 0.1
 #: The errors, each with the direction in which it improves (+1: higher is better).
 METRICS = {"psnr_db": 1.0, "ssim": 1.0, "flip": -1.0}
 
@@ -83,6 +87,8 @@ class TradeBenchConfig:
         then the level-0 ones (each change of ``lod`` uploads the splats again)."""
         out = [{"label": f"splat LOD {b:g}", "method": "splat", "lod": True, "lod_bias": b}
                for b in self.lod_biases]
+        out.append({"label": "splat gaussian", "method": "splat", "lod": True,
+                    "lod_bias": DEFAULT_LOD_BIAS, "kernel": "gaussian"})
         out.append({"label": "postfilter", "method": "postfilter", "lod": True})
         out.append({"label": "splat no LOD", "method": "splat", "lod": False})
         out += [{"label": f"accum {n}", "method": "accum", "lod": False, "samples": n}
@@ -90,17 +96,28 @@ class TradeBenchConfig:
         return out
 
 
+def _with_coc(bench: BenchScene, coc_fraction: float, width: int, name: str) -> BenchScene:
+    """``bench`` with the aperture that gives it a largest CoC of ``coc_fraction`` of the
+    width (its focus kept)."""
+    aperture = aperture_for_coc(bench.scene, coc_fraction * width)
+    return dataclasses.replace(bench, name=name,
+                               scene=apply_overrides(bench.scene, aperture_radius=aperture),
+                               description=f"{bench.description}, largest CoC "
+                                           f"{coc_fraction * width:g} px")
+
+
 def make_scenes(config: TradeBenchConfig, notes: list[str]) -> list[BenchScene]:
+    """The mild cases, then the strong-blur ones."""
     folder = DEFAULT_SCENE_PATH.parent
     scenes = [file_scene(folder / name, config.width, config.height) for name in SCENE_FILES]
+    strong = [_with_coc(scenes[0], STRONG_COC_FRACTION, config.width, "default strong")]
     if config.scan is not None and config.scan.is_file():
         scan = scan_scene(config.scan, config.width, config.height)
-        aperture = aperture_for_coc(scan.scene, SCAN_COC_FRACTION * config.width)
-        scan.scene = apply_overrides(scan.scene, aperture_radius=aperture)
-        scenes.append(scan)
+        scenes.append(_with_coc(scan, SCAN_COC_FRACTION, config.width, scan.name))
+        strong.append(_with_coc(scan, STRONG_COC_FRACTION, config.width, f"{scan.name} strong"))
     elif config.scan is not None:
         notes.append(f"scan scene skipped: {config.scan} not found")
-    return scenes
+    return scenes + strong
 
 
 # --- measuring ---------------------------------------------------------------------------------

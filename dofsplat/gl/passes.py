@@ -198,8 +198,8 @@ class SetupPass:
 class LayerTarget:
     depth: moderngl.Texture  # R32F: the visibility bound, view depth / depth_scale
     color_weight: moderngl.Texture  # (sum rho c, sum rho), RGBA32F or RGBA16F
-    depth_opacity_range: moderngl.Texture  # RGBA32F (sum rho z, sum rho opacity, sum rho range,
-    #                                        sum rho): what the resolve's structure rests on
+    depth_opacity_range: moderngl.Texture  # RGBA32F (sum rho z, sum rho opacity,
+    #                         sum rho merge range, sum rho): what the resolve's structure rests on
     visibility_fbo: moderngl.Framebuffer
 
 
