@@ -1,8 +1,8 @@
 // Accumulation pass (NumPy twin: dofsplat.reference.passes.accumulation_pass, per layer): once
 // the visibility passes have bounded a group of up to LAYERS_PER_PASS layers, one draw assigns
 // each fragment to the first layer whose bound its near end (depth - range) does not pass, and
-// adds (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) to that layer's pair of targets
-// with additive blending (zero to the others). One pass per group instead of one per layer: each
+// adds (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) to that layer's pair of
+// targets with additive blending (zero to the others). One pass per group instead of one per layer: each
 // fragment is rasterised and shaded once. The first target may be float16
 // (render.accumulation_precision); the second is always float32 and carries its own rho, so that
 // mean depths, ranges and opacities never divide by a half-precision sum.

@@ -69,14 +69,14 @@ vec3 shade(vec3 n, vec3 to_eye) {
 // sigmas (returned in .w; 0: a Gaussian, profile = exp(-a^2/2)).
 // Gaussian kernel: shape = V0 + (kappa R)^2 I, b = 0 (DESIGN §3), less the blur a coarse LOD
 // node already carries in its own covariance (lod_blur_px2, clamped so the shape stays PSD).
-// The disc kernel keeps its radius whatever the node (the blur's edge stays where the lens puts
-// it): the node's Gaussian, part of V0, only softens that edge, within what LOD selection allows.
 // Disc kernel: V0 (*) disc_R is, for an isotropic V0 = s^2 I, exactly profile(r/s, R/s)
 // (dofsplat.disc_profile). An anisotropic V0 is taken as an affine image of that isotropic case
 // with the same second moment, V0 + R^2/4 I, and the disc's edge as sharp as an isotropic
 // Gaussian of variance tr(V0)/2: b = R / sqrt(tr(V0)/2), shape = (V0 + R^2/4 I) / (1 + b^2/4).
 // At R = 0 this is the un-blurred Gaussian; for isotropic V0 it is exact (README "Where we
-// depart" has its measured error for elongated footprints).
+// depart" has its measured error for elongated footprints). It keeps its radius whatever the LOD
+// node (the blur's edge stays where the lens puts it): the node's Gaussian, part of V0, only
+// softens that edge, within what LOD selection allows.
 vec4 kernel_shape(mat2 V0, float coc_px, float lod_blur_px2) {
     if (!disc_kernel || coc_px <= 0.0) {
         float dof_variance = max((kappa * coc_px) * (kappa * coc_px) - lod_blur_px2, 0.0);

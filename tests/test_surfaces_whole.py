@@ -1,0 +1,75 @@
+"""Surfaces that stay whole under strong blur (README "Where we depart": the lens-shear weight and
+the coverage-aware layer merge), each against the lens-sampling ground truth.
+
+Thresholds sit a couple of dB under the measured figures (printed with pytest -s) and far above
+what the previous resolve gave on the same scene (noted beside each).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import make_scene, psnr
+
+from dofsplat.bench.common import aperture_for_coc
+from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+
+
+@pytest.fixture(scope="module")
+def blurred_floor():
+    """The default scene's floor alone (unlit), 160x120, largest CoC 32 px."""
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=160, height=120,
+                            shading="unlit")
+    aperture = aperture_for_coc(scene, 32.0)
+    floor = dataclasses.replace(scene, models=[m for m in scene.models if m.name == "floor"])
+    return apply_overrides(floor, aperture_radius=aperture)
+
+
+def test_receding_floor_covers_each_pixel_once(renderer, blurred_floor):
+    # Without the lens-shear weight the blurred splats of the receding floor summed to 1.32 in
+    # its lower rows (its CoC grows by ~1 px per px there); each lens view covers a pixel once.
+    layers = renderer.view_layers(blurred_floor, renderer.frames(blurred_floor)[0])
+    coverage = sum(d[..., 3] for d in layers.depth_opacity_ranges)
+    floor_rows = coverage[4:45, 20:140]  # GL rows from the bottom: the floor below the horizon
+    print(f"coverage of the blurred floor: {floor_rows.min():.3f} .. {floor_rows.max():.3f}")
+    assert floor_rows.min() >= 0.88 and floor_rows.max() <= 1.10  # measured 0.95 .. 1.08
+
+
+def test_receding_floor_against_accum(renderer, blurred_floor):
+    truth = renderer.render(blurred_floor, method="accum", samples=128)
+    fast = renderer.render(blurred_floor)
+    db = psnr(fast, truth)
+    print(f"blurred floor: splat vs accum(128) {db:.2f} dB")  # 41 dB; 28 before the weight
+    assert db >= 36.0
+
+
+def test_sharp_card_hides_a_blurred_wall(renderer):
+    """An opaque in-focus card 0.3 units in front of a strongly blurred checker wall: inside the
+    card nothing of the wall shows through, and the card's edge over the wall is the lens's."""
+    scene = make_scene({
+        "camera": {"position": [0, 0, 0], "look_at": [0, 0, -1], "fov_y": 40,
+                   "width": 120, "height": 90},
+        "lens": {"aperture_radius": 0.3, "focus_distance": 1.0},
+        "model": [
+            {"shape": "plane", "size": [0.4, 0.4], "spacing": 0.004, "color": [0.9, 0.3, 0.1],
+             "rotate_deg": [90, 0, 0], "translate": [0, 0, -1.0]},
+            {"shape": "plane", "size": [4, 4], "spacing": 0.02, "pattern": "checker",
+             "pattern_scale": 0.2, "color": [0.9, 0.9, 0.9], "color2": [0.1, 0.2, 0.6],
+             "rotate_deg": [90, 0, 0], "translate": [0, 0, -1.3]},
+        ],
+    })
+    truth = renderer.render(scene, method="accum", samples=128)
+    fast = renderer.render(scene)
+    assert renderer.stats["max_coc_px"] > 5.0
+    h, w = fast.shape[:2]
+    inside = np.zeros((h, w), bool)
+    inside[h // 2 - 12 : h // 2 + 12, w // 2 - 12 : w // 2 + 12]  = True  # the card's middle
+    # the card's own coverage ripple (jittered samples, a few %; measured 0.013 off its colour)
+    # is all that lets the wall through, in accum's pinhole views as much as here
+    assert np.abs(fast[inside, :3] - [0.9, 0.3, 0.1]).max() <= 0.03
+    # Measured: up to 0.008 more of the wall than accum shows, at 5 % of the card's middle pixels
+    # (where its coverage dips below 1; issue 12's closing note).
+    assert np.abs(fast[inside, :3] - truth[inside, :3]).max() <= 0.012
+    db = psnr(fast, truth)
+    print(f"sharp card over blurred wall: splat vs accum(128) {db:.2f} dB")
+    assert db >= 34.0
