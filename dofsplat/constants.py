@@ -77,7 +77,8 @@ DEFAULT_LAYER_CAP = 4
 #: silhouette's anti-aliasing fringe is a layer of partial coverage over the surface behind it.
 #: One layer (the classic EWA resolve, render.layers = 1) has to take a pixel with coverage
 #: >= OPAQUE_COVERAGE as opaque, which puts every silhouette ~0.8 px outside the true edge and
-#: makes a sub-pixel feature up to 4x too bright (README "Where we depart").
+#: makes a sub-pixel feature up to 4x too bright (README "Where we depart"). The second layer
+#: takes every fragment behind the first (dofsplat.pipeline.unbounded_last_layer).
 PINHOLE_LAYERS = 2
 #: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
 EMPTY_COVERAGE = 1e-4

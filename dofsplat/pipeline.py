@@ -31,6 +31,16 @@ def layer_budget(scene: Scene, frame: Frame) -> int:
     return DEFAULT_LAYER_CAP
 
 
+def unbounded_last_layer(scene: Scene, frame: Frame) -> bool:
+    """Whether the view's last layer takes every fragment behind the ones before it, without a
+    visibility pass of its own: the automatic budget of an opaque view without CoC blur. Its
+    second layer only shows through the anti-aliasing fringe of the first layer's silhouettes,
+    where what lies behind is one surface but for rare stacks of several (their fringe pixels
+    then show the coverage-weighted mean of the stack), so a visibility pass to bound it would
+    cost a third more for the same image."""
+    return scene.render.layers is None and not frame.blurred and scene_is_opaque(scene)
+
+
 def method_frames(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[Frame]:
     """The views a method averages: the centre view with CoC blur for "splat" (and the pinhole
     view under "postfilter"), ``samples`` sheared lens-sample views for "accum"."""

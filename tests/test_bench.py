@@ -134,9 +134,12 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
     bench_trade.run(config, tmp_path, plot=plot, renderer=renderer)
     data = json.loads((tmp_path / "trade-test.json").read_text())
     assert set(data["machine"]) >= MACHINE_KEYS
-    assert [s["name"] for s in data["scenes"]] == ["default", "partial_occlusion", "scan"]
-    labels = ["splat LOD 0.25", "splat LOD 1", "postfilter", "splat no LOD", "accum 2",
-              "accum 8"]
+    assert [s["name"] for s in data["scenes"]] == ["default", "partial_occlusion", "scan",
+                                                   "default strong", "scan strong"]
+    for s in data["scenes"][-2:]:  # the strong-blur cases: a largest CoC of 10 % of the width
+        assert s["max_coc_px"] >= 0.95 * 0.1 * 48
+    labels = ["splat LOD 0.25", "splat LOD 1", "splat gaussian", "postfilter", "splat no LOD",
+              "accum 2", "accum 8"]
     for s in data["scenes"]:
         assert [p["label"] for p in s["points"]] == labels
         assert s["max_coc_px"] > 1  # every scene is blurred

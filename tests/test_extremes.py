@@ -13,7 +13,7 @@ from conftest import CARD_OVER_WALL, make_scene, psnr
 from scipy.ndimage import binary_erosion
 
 from dofsplat.cli import main as cli_main
-from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
+from dofsplat.constants import DEFAULT_LAYER_CAP, EMPTY_COVERAGE, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import renderer as renderer_module
 from dofsplat.gl.passes import SplatGeometry
@@ -197,18 +197,23 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     """epsilon far below the depth spread of neighbouring splats (scale 1e-3: ~3e-5 scene units
     against ~1e-2 between neighbours on the sphere's flanks) keeps in each layer only the
     fragments within 2 epsilon of the nearest one: a sliver of the coverage, too thin to be
-    merged with the next. The layers (two pinhole, four blurred) run out on slivers and the
-    sphere all but vanishes: mean coverage inside it 1.00 -> 0.02 (pinhole), 0.995 -> 0.04
-    (blurred). Finite throughout, and the GPU agrees with the reference (the layer bounds are
-    float32, see visibility.frag). (With render.layers = 1 the single layer is bounded by the
-    discs and thresholded at OPAQUE_COVERAGE: holes only where a sliver stays under it.)"""
+    merged with the next. Blurred (four bounded layers), the layers run out on slivers and the
+    sphere all but vanishes: mean coverage inside it 0.995 -> 0.04. Pinhole, the second layer is
+    unbounded (dofsplat.pipeline.unbounded_last_layer) and takes every fragment the sliver left:
+    the sphere stays covered, 1.00 -> 0.99. With render.layers = 1 the single layer is bounded
+    by the discs and thresholded at OPAQUE_COVERAGE: holes where a sliver stays under it
+    (1.00 -> 0.77). Finite throughout, and the GPU agrees with the reference (the layer bounds
+    are float32, see visibility.frag)."""
     scene = dataclasses.replace(make_scene(SPHERE), lens=Lens(**lens))
     yy, xx = np.mgrid[0:48, 0:64]
     inside = np.hypot(xx + 0.5 - 32, yy + 0.5 - 24) < 12
     default = _finite(_matches_reference(renderer, scene))
     tiny = _finite(_matches_reference(renderer, apply_overrides(scene, depth_range_scale=1e-3)))
     assert default[inside, 3].mean() > 0.99
-    assert tiny[inside, 3].mean() < 0.2
+    if lens:
+        assert tiny[inside, 3].mean() < 0.2
+    else:
+        assert tiny[inside, 3].mean() > 0.95
     renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
     # every layer spent on slivers
     assert renderer.stats["layers"] == (DEFAULT_LAYER_CAP if lens else PINHOLE_LAYERS)
@@ -238,8 +243,10 @@ def test_huge_depth_range_merges_the_card_with_the_wall(renderer, lens):
 
     huge = apply_overrides(scene, depth_range_scale=1e3)
     merged = _finite(_matches_reference(renderer, huge))
-    renderer.render(huge)
-    assert renderer.stats["layers"] == 1
+    # one layer takes both surfaces (a pinhole view's unbounded second layer stays empty)
+    layers = renderer.view_layers(huge, renderer.frames(huge)[0]).depth_opacity_ranges
+    assert len(layers) == (1 if lens else PINHOLE_LAYERS)
+    assert all(d[..., 3].max() < EMPTY_COVERAGE for d in layers[1:])
     sums = []
     for part in (card, wall):
         part = apply_overrides(part, depth_range_scale=1e3)

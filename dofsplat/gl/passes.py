@@ -303,6 +303,10 @@ class LayerPasses:
         ctx.disable(moderngl.BLEND)
         return self.query.samples
 
+    def unbounded(self, target: LayerTarget) -> None:
+        """A layer without a bound: it takes every fragment the layers before it did not."""
+        target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
+
     def accumulation(self, targets: LayerTargets, first: int, count: int,
                      geometry: SplatGeometry, frame_values: dict, ranges) -> None:
         """Accumulate layers first .. first + count - 1 (bounded already) in one draw."""

@@ -28,7 +28,13 @@ from dofsplat.gl.passes import (
     read_texture,
 )
 from dofsplat.gl.postfilter import PostfilterPass
-from dofsplat.pipeline import DrawList, draw_list, layer_budget, method_frames
+from dofsplat.pipeline import (
+    DrawList,
+    draw_list,
+    layer_budget,
+    method_frames,
+    unbounded_last_layer,
+)
 from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import coc_radius_px
@@ -121,10 +127,15 @@ class Renderer:
         targets = self._layer_targets(size, scene.render.accumulation_precision)
         values = frame_uniforms(frame)
         budget = layer_budget(scene, frame)
+        unbounded = unbounded_last_layer(scene, frame)
         used: list[LayerTarget] = []
         previous = None
         for i in range(budget):  # bound the layers front to back until one is empty ...
             target = targets[i]
+            if unbounded and i == budget - 1:
+                self.layer_passes.unbounded(target)
+                used.append(target)
+                break
             passed = self.layer_passes.visibility(
                 target, previous, self._geometry, values, ranges, budget == 1
             )

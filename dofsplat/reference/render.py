@@ -6,7 +6,7 @@ import numpy as np
 
 from dofsplat.constants import EMPTY_DEPTH
 from dofsplat.frame import Frame
-from dofsplat.pipeline import draw_list, layer_budget, method_frames
+from dofsplat.pipeline import draw_list, layer_budget, method_frames, unbounded_last_layer
 from dofsplat.reference.passes import (
     accumulation_pass,
     rasterize,
@@ -51,9 +51,13 @@ def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceVie
     frags = rasterize(screen, frame)
     previous = None
     budget = layer_budget(scene, frame)
-    for _ in range(budget):
-        depth = visibility_pass(frags, frame, previous, bound_by_discs_only=budget == 1)
-        if np.all(depth >= EMPTY_DEPTH):
+    unbounded = unbounded_last_layer(scene, frame)
+    for i in range(budget):
+        if unbounded and i == budget - 1:  # every fragment the layers before did not take
+            depth = np.full((frame.height, frame.width), EMPTY_DEPTH)
+        else:
+            depth = visibility_pass(frags, frame, previous, bound_by_discs_only=budget == 1)
+        if np.all(depth >= EMPTY_DEPTH) and not (unbounded and i == budget - 1):
             break
         cw, dor = accumulation_pass(frags, screen, frame, previous, depth)
         view.layer_depths.append(depth)
