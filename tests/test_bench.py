@@ -225,3 +225,21 @@ def test_bench_command_rejects_an_unknown_part(capsys):
 
     assert main(["bench", "lod", "nope"]) == 1
     assert "unknown benchmark part 'nope'" in capsys.readouterr().err
+
+
+def test_bench_accuracy_tiny_run(renderer, tmp_path):
+    from dofsplat.bench import accuracy as bench_accuracy
+    from dofsplat.scene.config import DEFAULT_SCENE_PATH
+
+    missing = tmp_path / "missing_model.toml"
+    missing.write_text('[[model]]\nfile = "nowhere.ply"\n')
+    config = bench_accuracy.AccuracyBenchConfig("test", 48, 4)
+    bench_accuracy.run(config, tmp_path, renderer=renderer,
+                       paths=[DEFAULT_SCENE_PATH.parent / "leakage.toml", missing])
+    data = json.loads((tmp_path / "accuracy-test.json").read_text())
+    assert set(data["machine"]) >= MACHINE_KEYS
+    (row,) = data["scenes"]
+    assert row["scene"] == "leakage" and row["width"] == 48 and row["max_coc_px"] > 1
+    for label in bench_accuracy.SETTINGS:
+        assert 0 < row[label]["ssim"] <= 1 and row[label]["psnr_db"] > 10
+    assert len(data["notes"]) == 1 and "missing_model.toml skipped" in data["notes"][0]

@@ -5,7 +5,8 @@ commands never import matplotlib:
 - ``trade``: image error (PSNR, SSIM, FLIP) against frame time for every method and setting;
 - ``lod``: frame time against blur with and without level of detail;
 - ``scale``: frame time and peak memory against surfel count and resolution;
-- ``ceiling``: our frames against the raw splat rate of the same GL implementation.
+- ``ceiling``: our frames against the raw splat rate of the same GL implementation;
+- ``accuracy``: every scene in ``scenes/`` (its own lens), fast method and baseline vs accum.
 """
 
 import argparse
@@ -16,7 +17,7 @@ from pathlib import Path
 #: Where benchmarks write their results unless told otherwise.
 DEFAULT_OUT = Path("bench-results")
 #: The parts, in the order ``dofsplat bench`` runs them.
-PARTS = ("trade", "lod", "scale", "ceiling")
+PARTS = ("trade", "lod", "scale", "ceiling", "accuracy")
 #: The parts that take ``--scan``.
 SCAN_PARTS = ("trade", "lod")
 
@@ -29,8 +30,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                     "error vs frame time per method and setting; lod = frame time vs blur with "
                     "and without LOD; scale = frame time and peak memory vs surfel count and "
                     "resolution; ceiling = our frames vs the raw splat rate of the GL "
-                    "implementation. Each part writes PART.json and PART.png "
-                    "(PART-quick.* with --quick).")
+                    "implementation; accuracy = every scene in scenes/ against accum. Each part "
+                    "writes PART.json and (but accuracy) PART.png (PART-quick.* with --quick).")
     bench.add_argument("parts", nargs="*", metavar="PART",
                        help=f"any of {', '.join(PARTS)} (default: all)")
     bench.add_argument("--quick", action="store_true",
