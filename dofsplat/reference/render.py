@@ -57,8 +57,8 @@ def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceVie
             depth = np.full((frame.height, frame.width), EMPTY_DEPTH)
         else:
             depth = visibility_pass(frags, frame, previous, bound_by_discs_only=budget == 1)
-        if np.all(depth >= EMPTY_DEPTH) and not (unbounded and i == budget - 1):
-            break
+            if np.all(depth >= EMPTY_DEPTH):
+                break
         cw, dor = accumulation_pass(frags, screen, frame, previous, depth)
         view.layer_depths.append(depth)
         view.color_weights.append(cw)
