@@ -22,7 +22,7 @@ sqrt(a^2 + 1) and the profile is ``2 Phi(b - sqrt(a^2 + 1)) / b^2 * T(0)`` (its 
 from functools import cache
 
 import numpy as np
-from scipy.stats import ncx2
+from scipy.special import chndtr
 
 from dofsplat.constants import (
     DISC_PROFILE_MAX_SIGMAS,
@@ -41,7 +41,7 @@ _MASS_STEP = 1.0 / 64.0
 
 def _inside_probability(a: np.ndarray, b: float) -> np.ndarray:
     """P(|X| <= b), X ~ N((a, 0), I)."""
-    return ncx2.cdf(b * b, 2, a * a)
+    return chndtr(b * b, 2, a * a)  # the non-central chi-square CDF (scipy.stats.ncx2.cdf)
 
 
 def _truncated_mass(b: float) -> float:
