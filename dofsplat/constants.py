@@ -69,6 +69,13 @@ RANGE_FRINGE_SIGMAS = 1.5
 # --- Layers and resolve ----------------------------------------------------------------------
 #: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
 MAX_LAYERS = 8
+#: Fragments within this many sigmas beyond a kernel's CoC disc bound a layer (visibility.frag);
+#: the kernel's tail out to KERNEL_CUTOFF_SIGMA (weights below exp(-2) of the peak) is
+#: accumulated but bounds nothing. With the whole 3-sigma tail bounding, the faint fringe of a
+#: surface in front (weights ~1e-3) set the bound at an in-focus limb and pushed the surface
+#: proper into the next layer with the backdrop, which drew a dark outline along silhouettes
+#: (igea pinhole frame vs 4x4 supersampled: 40.5 dB, 43.3 at 1.5 sigmas, 42.7 at 2).
+LAYER_BOUND_SIGMA = 2.0
 #: Layers accumulated by one draw (two colour targets each; GL 4.3 guarantees 8 draw buffers).
 LAYERS_PER_PASS = 4
 #: Layers used when the scene needs more than one (lens blur or transparency).
@@ -145,6 +152,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "RANGE_COC_FACTOR": RANGE_COC_FACTOR,
     "RANGE_FRINGE_SIGMAS": RANGE_FRINGE_SIGMAS,
     "MAX_LAYERS": MAX_LAYERS,
+    "LAYER_BOUND_SIGMA": LAYER_BOUND_SIGMA,
     "EMPTY_COVERAGE": EMPTY_COVERAGE,
     "LARGEST_BOUND": LARGEST_BOUND,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,

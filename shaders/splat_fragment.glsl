@@ -32,6 +32,12 @@ bool inside_cutoff(float r2) {
     return r2 <= reach * reach;
 }
 
+// Within LAYER_BOUND_SIGMA sigmas beyond the CoC disc: the fragments that bound a layer.
+bool bounds_layer(float r2) {
+    float reach = fs_disc_radius_sigmas + LAYER_BOUND_SIGMA;
+    return r2 <= reach * reach;
+}
+
 // Inside the splat's disc as it appears on screen (its radius, SIGMA_PER_RADIUS^-1 sigmas, out
 // to the CoC disc's edge): the surface proper, as opposed to the fringe the prefilter adds.
 bool inside_disc(float r2) {

@@ -7,7 +7,8 @@
 // With a single layer (an opaque view without CoC blur) only the splats' discs bound the layer,
 // as in classic visibility splatting: the anti-aliasing fringe of a silhouette then blends with
 // whatever lies behind it instead of hiding it (no dark rings). With several layers every
-// fragment bounds its layer, so that a blurred fringe becomes a layer of its own.
+// fragment out to LAYER_BOUND_SIGMA beyond the CoC disc bounds its layer, so that a blurred
+// fringe becomes a layer of its own, while the kernel's faint tail beyond it does not.
 #include "common.glsl"
 #include "splat_fragment.glsl"
 
@@ -17,7 +18,7 @@ layout(location = 0) out float out_bound;
 
 void main() {
     float r2 = splat_radius2();
-    if (!(bound_by_discs_only ? inside_disc(r2) : inside_cutoff(r2))) discard;
+    if (!(bound_by_discs_only ? inside_disc(r2) : bounds_layer(r2))) discard;
     float depth = fragment_view_depth();
     if (taken_by_earlier_layer((depth - fs_depth_range) / depth_scale)) discard;
     // Clamped below the clear value: a far end past it (a huge range) still bounds the layer.

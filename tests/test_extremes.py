@@ -200,7 +200,8 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     merged with the next. Blurred (four bounded layers), the layers run out on slivers and the
     sphere all but vanishes: mean coverage inside it 0.995 -> 0.04. Pinhole, the second layer is
     unbounded (dofsplat.pipeline.unbounded_last_layer) and takes every fragment the sliver left:
-    the sphere stays covered, 1.00 -> 0.99. With render.layers = 1 the single layer is bounded
+    the sphere stays covered, 1.00 -> 0.93 (0.99 while the kernels' whole 3-sigma tails bounded
+    the layer; LAYER_BOUND_SIGMA = 2 makes the slivers thinner still). With render.layers = 1 the single layer is bounded
     by the discs and thresholded at OPAQUE_COVERAGE: holes where a sliver stays under it
     (1.00 -> 0.77). Finite throughout, and the GPU agrees with the reference (the layer bounds
     are float32, see visibility.frag)."""
@@ -213,7 +214,7 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     if lens:
         assert tiny[inside, 3].mean() < 0.2
     else:
-        assert tiny[inside, 3].mean() > 0.95
+        assert tiny[inside, 3].mean() > 0.9
     renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
     # every layer spent on slivers
     assert renderer.stats["layers"] == (DEFAULT_LAYER_CAP if lens else PINHOLE_LAYERS)

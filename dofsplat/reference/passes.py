@@ -13,6 +13,7 @@ from dofsplat.constants import (
     EMPTY_DEPTH,
     KERNEL_CUTOFF_SIGMA,
     LARGEST_BOUND,
+    LAYER_BOUND_SIGMA,
     LAYER_MERGE_RANGES,
     MERGE_COVERAGE_SLACK,
     OPAQUE_COVERAGE,
@@ -31,6 +32,7 @@ class Fragments:
     splat: np.ndarray  # (F,) splat index
     weight: np.ndarray  # (F,) rho
     inside_disc: np.ndarray  # (F,) bool: within the splat's disc on screen (r^2 <= radius^2)
+    bounds_layer: np.ndarray  # (F,) bool: within LAYER_BOUND_SIGMA beyond the CoC disc
     view_depth: np.ndarray  # (F,) fragment_view_depth()
     depth_range: np.ndarray  # (F,)
     merge_range: np.ndarray  # (F,)
@@ -66,6 +68,7 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
         splat=splat,
         weight=weight,
         inside_disc=r2 <= (disc + 1.0 / SIGMA_PER_RADIUS) ** 2,
+        bounds_layer=r2 <= (disc + LAYER_BOUND_SIGMA) ** 2,
         view_depth=depth,
         depth_range=screen.depth_range[splat],
         merge_range=screen.merge_range[splat],
@@ -106,13 +109,12 @@ def _not_taken(frags: Fragments, near: np.ndarray, previous_layer_depth: np.ndar
 
 def visibility_pass(frags: Fragments, frame: Frame, previous_layer_depth: np.ndarray | None,
                     bound_by_discs_only: bool = False) -> np.ndarray:
-    """The layer's bound per pixel: the nearest far end of the fragments not yet taken (only
-    those inside their splat's disc with ``bound_by_discs_only``), as view depth / depth_scale
-    (EMPTY_DEPTH where there is none). (H, W)."""
+    """The layer's bound per pixel: the nearest far end of the fragments not yet taken that
+    bound a layer (only those inside their splat's disc with ``bound_by_discs_only``), as view
+    depth / depth_scale (EMPTY_DEPTH where there is none). (H, W)."""
     near, far = _near_far_ends(frags, frame)
     keep = _not_taken(frags, near, previous_layer_depth)
-    if bound_by_discs_only:
-        keep &= frags.inside_disc
+    keep &= frags.inside_disc if bound_by_discs_only else frags.bounds_layer
     depth = np.full(frame.width * frame.height, EMPTY_DEPTH)
     np.minimum.at(depth, frags.pixel[keep], far[keep])
     return depth.reshape(frame.height, frame.width)
