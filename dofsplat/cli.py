@@ -3,16 +3,38 @@
 
 import argparse
 import math
+import re
 import sys
-from pathlib import Path
+import warnings
+from typing import NoReturn
 
 from dofsplat.constants import KERNELS
-from dofsplat.errors import DofsplatError
+from dofsplat.errors import DofsplatError, DofsplatWarning, warn
 from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene import ACCUMULATION_PRECISIONS, METHODS
 
 EXIT_ERROR = 1
+#: A command line argparse cannot parse (its own convention).
+EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+#: Arguments that are values, not options, though they start with '-': argparse's own pattern
+#: takes only -1 and -1.5, so "--focus-distance -inf" (or -1e3) would read as a missing value.
+NEGATIVE_NUMBER = re.compile(r"^-((\d+\.?\d*|\.\d+)(e[-+]?\d+)?|inf|infinity|nan)$",
+                             re.IGNORECASE)
+DEFAULT_OUTPUT = "render.png"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors like every other error of the command (``--help`` as
+    argparse writes it), and negative numbers such as ``-inf`` taken as values."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
+
+    def error(self, message: str) -> NoReturn:
+        print(f"dofsplat: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
 
 
 def _depth(text: str) -> float:
@@ -23,9 +45,10 @@ def _depth(text: str) -> float:
     return value
 
 
-def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
+def add_scene_overrides(parser: argparse.ArgumentParser,
+                        scene_help: str = "scene TOML (default: the default scene)") -> None:
     """The overrides shared by every command that renders a scene (render, view, batch)."""
-    parser.add_argument("scene", nargs="?", help="scene TOML (default: the default scene)")
+    parser.add_argument("scene", nargs="?", help=scene_help)
     parser.add_argument("--width", type=int)
     parser.add_argument("--height", type=int)
     parser.add_argument("--aperture-radius", type=float, help="lens aperture radius, scene units")
@@ -59,24 +82,37 @@ def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
 def load_with_overrides(args: argparse.Namespace):
     from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
 
-    scene = load_scene(args.scene or DEFAULT_SCENE_PATH)
-    return apply_overrides(scene, **scene_overrides(args))
+    scene = apply_overrides(load_scene(args.scene or DEFAULT_SCENE_PATH),
+                            **scene_overrides(args))
+    if args.samples is not None and scene.render.method != "accum":
+        warn(f"--samples applies to method accum only; ignored by method {scene.render.method}")
+    return scene
+
+
+def check_render_outputs(args: argparse.Namespace) -> None:
+    """The image and the stats file can be written, and are not the same file."""
+    from dofsplat.image_io import check_output_path
+    from dofsplat.output_paths import check_distinct, check_writable
+
+    check_output_path(args.output)
+    if args.stats is not None:
+        check_writable(args.stats)
+    check_distinct({"-o": args.output, "--stats": args.stats})
 
 
 def cmd_render(args: argparse.Namespace) -> int:
     from dofsplat.gl.renderer import Renderer
-    from dofsplat.image_io import check_output_path, write_image
+    from dofsplat.image_io import write_image
 
-    output = check_output_path(args.output)
-    stats_path = Path(args.stats) if args.stats else None
-    if args.repeat < 1:
+    check_render_outputs(args)
+    if args.repeat is not None and args.repeat < 1:
         raise DofsplatError(f"--repeat must be >= 1 (got {args.repeat})")
     scene = load_with_overrides(args)
     renderer = Renderer()
-    image = renderer.render(scene, repeat=args.repeat)
-    write_image(output, image)
-    if stats_path is not None:
-        write_json_atomic(stats_path, {**renderer.stats, "scene": str(scene.path or "")})
+    image = renderer.render(scene, repeat=args.repeat or 0)
+    output = write_image(args.output, image)
+    if args.stats is not None:
+        write_json_atomic(args.stats, {**renderer.stats, "scene": str(scene.path or "")})
     print(f"wrote {output} ({renderer.stats['width']}x{renderer.stats['height']}, "
           f"{renderer.stats['method']}, {renderer.stats['frame_ms']:.1f} ms)")
     return 0
@@ -89,17 +125,17 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="dofsplat", description="EWA surface splatting with depth of field."
-    )
+    parser = Parser(prog="dofsplat", description="EWA surface splatting with depth of field.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     commands = parser.add_subparsers(dest="command", required=True)
 
     render = commands.add_parser("render", help="render a scene to an image")
     add_scene_overrides(render)
-    render.add_argument("-o", "--output", default="render.png", help="OUT.png or OUT.exr")
-    render.add_argument("--repeat", type=int, default=1,
-                        help="time N frames after one warm-up (frame_ms = median)")
+    render.add_argument("-o", "--output", default=DEFAULT_OUTPUT,
+                        help=f"OUT.png or OUT.exr (default: {DEFAULT_OUTPUT})")
+    render.add_argument("--repeat", type=int,
+                        help="time N frames after one warm-up (frame_ms = their median; "
+                             "default: one frame, timed cold)")
     render.add_argument("--stats", help="write frame statistics to this JSON file")
     render.set_defaults(run=cmd_render)
 
@@ -125,14 +161,32 @@ def build_parser() -> argparse.ArgumentParser:
     register_convert(commands)
     register_batch(commands)
     register_benchmarks(commands)
+    for command in commands.choices.values():  # --debug after the command too
+        command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="show tracebacks on errors")
     return parser
+
+
+def one_line_warnings(show_other):
+    """A ``warnings.showwarning`` that prints DofsplatWarnings as one line like the errors and
+    passes any other warning to ``show_other``."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, DofsplatWarning):
+            print(f"dofsplat: warning: {message}", file=sys.stderr)
+        else:
+            show_other(message, category, filename, lineno, file, line)
+
+    return show
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line_warnings(warnings.showwarning)
+            return args.run(args)
     except KeyboardInterrupt:
         print("dofsplat: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -1,4 +1,7 @@
-"""The one exception type users see: its message is a single line naming the cause."""
+"""The one exception type users see: its message is a single line naming the cause; and the one
+warning type, for input that renders but probably not as meant."""
+
+import warnings
 
 
 class DofsplatError(Exception):
@@ -16,3 +19,12 @@ def input_error(path: object, message: str, row: int | None = None, field: str |
     if field is not None:
         where += f", field '{field}'"
     return DofsplatError(f"{where}: {message}")
+
+
+class DofsplatWarning(UserWarning):
+    """Input that renders, but probably not as meant (an empty scene, a guessed radius)."""
+
+
+def warn(message: str) -> None:
+    """Issue a one-line :class:`DofsplatWarning` (the CLI prints it as ``dofsplat: warning:``)."""
+    warnings.warn(" ".join(message.split()), DofsplatWarning, stacklevel=2)

@@ -12,20 +12,24 @@ import numpy as np
 import OpenImageIO as oiio
 
 from dofsplat.errors import DofsplatError
+from dofsplat.output_paths import check_writable
 
 IMAGE_EXTENSIONS = (".png", ".exr")
 
 
 def check_output_path(path: str | os.PathLike) -> Path:
-    """Validate an output path before any work is done: a known extension, an existing folder."""
+    """Validate an output path before any work is done: a known extension, a folder that takes
+    a new file (``dofsplat.output_paths.check_writable``)."""
+    path = _image_path(path)
+    check_writable(path)
+    return path
+
+
+def _image_path(path: str | os.PathLike) -> Path:
     path = Path(path)
     if path.suffix.lower() not in IMAGE_EXTENSIONS:
         known = " or ".join(IMAGE_EXTENSIONS)
         raise DofsplatError(f"{path}: unsupported image extension '{path.suffix}' (use {known})")
-    if not path.parent.is_dir() and str(path.parent) != "":
-        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
-    if path.is_dir():
-        raise DofsplatError(f"{path}: is a folder")
     return path
 
 
@@ -43,7 +47,11 @@ def write_image(path: str | os.PathLike, rgba: np.ndarray) -> Path:
         pixels = np.round(linear_to_srgb(rgba[..., :3]) * 255.0).astype(np.uint8)
     else:
         pixels = np.ascontiguousarray(rgba)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix,
+                                        dir=path.parent)
+    except OSError as err:  # its message would name the temporary file, not the user's
+        raise DofsplatError(f"{path}: cannot write image ({err.strerror or err})") from None
     os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the image from other users
     os.close(fd)
     try:

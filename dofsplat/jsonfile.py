@@ -16,7 +16,10 @@ def write_json_atomic(path: str | os.PathLike, data: dict, *, make_parents: bool
         path.parent.mkdir(parents=True, exist_ok=True)
     elif not path.parent.is_dir():
         raise DofsplatError(f"{path}: folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    except OSError as err:  # its message would name the temporary file, not the user's
+        raise DofsplatError(f"{path}: cannot write ({err.strerror or err})") from None
     try:
         os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the file from other users
         with os.fdopen(fd, "w") as f:

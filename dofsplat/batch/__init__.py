@@ -55,7 +55,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     group = parser.add_argument_group(
         "scene overrides", "fixed for every frame, over the spec's [settings]; SCENE replaces "
         "the spec's scene file")
-    add_scene_overrides(group)
+    add_scene_overrides(group, "scene TOML in place of the spec's (default: the spec's own "
+                        "scene)")
     parser.set_defaults(run=_run)
 
 

@@ -44,6 +44,7 @@ from dofsplat.batch.spec import (
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
+from dofsplat.output_paths import check_folder_takes_files, check_writable
 from dofsplat.scene import Scene
 
 #: How often (s) a worker checks that the process that started it is still there.
@@ -222,6 +223,23 @@ def plan(spec: BatchSpec, force: bool = False) -> tuple[list[FrameTask], dict[in
     return todo, kept
 
 
+def _prepare_output_folders(spec: BatchSpec, todo: list[FrameTask]) -> None:
+    """Make the manifest's and the frames' folders and check that they take files, before any
+    frame renders: an unwritable output fails the run at once, naming it. (A frame whose own
+    path cannot be written, e.g. a folder of its name, fails alone and the others go on.)"""
+    first_frame_in = {Path(t.path).parent: Path(t.path) for t in reversed(todo)}
+    for folder, path in {spec.manifest.parent: spec.manifest, **first_frame_in}.items():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise DofsplatError(f"{path}: cannot make folder {folder} "
+                                f"({err.strerror or err})") from None
+    check_writable(spec.manifest)
+    for folder, path in first_frame_in.items():
+        if folder != spec.manifest.parent:
+            check_folder_takes_files(folder, path)
+
+
 def _remove_stale_temporaries(tasks: list[FrameTask]) -> None:
     """Temporary files a killed run left beside the frames it was writing (write_image names
     them ``.<stem>.<random><suffix>``)."""
@@ -262,8 +280,7 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
     if manifest is not None:
         spec = dataclasses.replace(spec, manifest=Path(manifest))
     todo, entries = plan(spec, force)
-    for folder in {Path(t.path).parent for t in todo} | {spec.manifest.parent}:
-        folder.mkdir(parents=True, exist_ok=True)
+    _prepare_output_folders(spec, todo)
     _remove_stale_temporaries(todo)
     failed: dict[int, str] = {}
     by_frame = {t.frame: t for t in todo}

@@ -347,7 +347,11 @@ class ResolvePass:
     def target(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
         if size not in self._targets:
             tex = self.ctx.texture(size, 4, dtype="f4")
-            self._targets[size] = (tex, self.ctx.framebuffer([tex]))
+            try:
+                self._targets[size] = (tex, self.ctx.framebuffer([tex]))
+            except moderngl.Error:  # too large for the implementation
+                tex.release()
+                raise
         return self._targets[size]
 
     def run(self, layers: list[LayerTarget], size: tuple[int, int], background,

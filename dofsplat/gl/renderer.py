@@ -15,8 +15,10 @@ import moderngl
 import numpy as np
 
 from dofsplat.constants import LAYERS_PER_PASS
+from dofsplat.errors import DofsplatError
 from dofsplat.frame import Frame
 from dofsplat.gl.context import create_headless_context, gl_renderer
+from dofsplat.gl.limits import check_frame_fits
 from dofsplat.gl.passes import (
     LayerPasses,
     LayerTarget,
@@ -184,23 +186,38 @@ class Renderer:
     # --- a whole image -----------------------------------------------------------------------
     @_on_own_context
     def render(self, scene: Scene, *, method: str | None = None, samples: int | None = None,
-               repeat: int = 1) -> np.ndarray:
+               repeat: int = 0) -> np.ndarray:
         """The image of ``scene`` as (H, W, 4) float32 linear RGBA, rows top to bottom.
 
-        ``repeat`` > 1 renders one warm-up frame and ``repeat`` timed frames (each to
-        ``ctx.finish()``); ``self.stats['frame_ms']`` is their median.
+        ``repeat`` >= 1 renders one warm-up frame and ``repeat`` timed frames (each to
+        ``ctx.finish()``); ``self.stats['frame_ms']`` is their median. With ``repeat`` 0 one
+        frame is rendered and timed (cold: with the first frame's costs). Before any work the
+        image size is checked against the GL limits and the machine's memory
+        (:func:`dofsplat.gl.limits.check_frame_fits`).
         """
         method = method or scene.render.method
+        check_frame_fits(self.ctx, scene, method)
+        self._make_image_target(scene.camera.width, scene.camera.height)
         frames = self.frames(scene, method, samples)
         times, image, layers = [], None, 0
-        for i in range(1 + repeat if repeat > 1 else 1):
+        for i in range(1 + repeat if repeat else 1):
             start = time.perf_counter()
             image, layers = self._render_method(scene, method, frames)
             self.ctx.finish()
-            if repeat == 1 or i > 0:
+            if not repeat or i > 0:
                 times.append(1e3 * (time.perf_counter() - start))
         self.stats = self._stats(scene, method, frames, statistics.median(times), layers)
         return image
+
+    def _make_image_target(self, width: int, height: int) -> None:
+        """The resolve pass's RGBA32F target, made before any work: an implementation may
+        refuse a size its GL limits allow (llvmpipe: 1 GiB a texture, 8192x8192 RGBA32F)."""
+        try:
+            self.resolve_pass.target((width, height))
+        except moderngl.Error as err:
+            raise DofsplatError(f"image size {width}x{height}: {self.gl_renderer} cannot make "
+                                f"an RGBA32F render target of that size ({err}); make "
+                                "camera.width/height (--width/--height) smaller") from None
 
     def _render_method(self, scene: Scene, method: str, frames: list[Frame]):
         if method == "postfilter":

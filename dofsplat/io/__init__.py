@@ -101,6 +101,8 @@ def read_model(
         from dofsplat.surfels.ply import read_surfel_ply
 
         surfels = read_surfel_ply(path, compute_area=compute_area)
+        if len(surfels) == 0:
+            raise input_error(path, "no points (an empty vertex element): nothing to render")
     _cache[key] = surfels
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dofsplat.errors import DofsplatError, input_error
+from dofsplat.errors import DofsplatError, input_error, warn
 from dofsplat.io import MAX_MESH_SAMPLES as MAX_SAMPLES
 from dofsplat.io import MESH_SAMPLINGS as SAMPLINGS
 from dofsplat.surfels import Surfels
@@ -367,6 +367,8 @@ def mesh_points(
     if meshes and clouds:
         raise input_error(path, "holds both meshes and point clouds; convert them separately")
     if clouds:
+        count = sum(len(c.vertices) for c in clouds)
+        warn(f"{path}: no faces: its {count} vertices are read as a point cloud")
         return _cloud_points(clouds)
     if not meshes:
         raise input_error(path, "every face has zero area: nothing to sample")

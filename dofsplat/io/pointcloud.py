@@ -73,7 +73,7 @@ def surfels_from_points(
         estimated = normals_from_neighbours(position, idx[:, : k + 1], viewpoint)
         normal = estimated if normal is None else np.where(normal_bad[:, None], estimated, normal)
     if radius_bad.any():
-        estimated = radius_scale * radii_from_kth_distance(dist[:, k], k)
+        estimated = radius_scale * radii_from_kth_distance(dist[:, k], k, path)
         radius = estimated if radius is None else np.where(radius_bad, estimated, radius)
     area = None
     if compute_area:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from dofsplat.constants import KERNELS, MAX_LAYERS
-from dofsplat.errors import DofsplatError, input_error
+from dofsplat.errors import DofsplatError, input_error, warn
 from dofsplat.io import MAX_MESH_SAMPLES, MESH_SAMPLINGS, read_model
 from dofsplat.scene import (
     ACCUMULATION_PRECISIONS,
@@ -103,14 +103,17 @@ class Number:
     allow_inf: bool = False
 
     def __call__(self, value: Any) -> float | int:
+        if self.allow_inf and isinstance(value, str) and value.strip().lower() == "inf":
+            return math.inf  # "inf" as a string is what many would write; TOML's is bare inf
         if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-            raise Invalid(f"must be {'an integer' if self.integer else 'a number'} "
+            kind = "an integer" if self.integer else "a number"
+            raise Invalid(f"must be {kind}{' or inf' if self.allow_inf else ''} "
                           f"(got {show(value)})")
         if self.integer and not isinstance(value, numbers.Integral):
             raise Invalid(f"must be an integer (got {show(value)})")
         if math.isnan(value):
             raise Invalid("must be a number (got nan)")
-        if math.isinf(value) and not (self.allow_inf and value > 0):
+        if math.isinf(value) and not self.allow_inf:
             raise Invalid(f"must be finite (got {show(value)})")
         for bound, ok, op in (
             (self.gt, lambda b: value > b, ">"),
@@ -120,6 +123,8 @@ class Number:
         ):
             if bound is not None and not ok(bound):
                 raise Invalid(f"must be {op} {_fmt(bound)} (got {show(value)})")
+        if value == -math.inf:  # allow_inf is for +inf only
+            raise Invalid("must be finite or inf (got -inf)")
         return int(value) if self.integer else float(value)
 
     def describe(self) -> str:
@@ -374,6 +379,8 @@ def load_scene(path: str | Path) -> Scene:
     except tomllib.TOMLDecodeError as err:
         raise DofsplatError(f"{path}: TOML syntax error: {err}") from None
     scene = scene_from_dict(data, path.parent, str(path))
+    if not scene.models:
+        warn(f"{path}: no [[model]]: the image is the background alone")
     return dataclasses.replace(scene, path=path)
 
 
@@ -514,6 +521,8 @@ def _read_model_file(ctx: _Context, file: str, prefix: str, mesh_options: dict) 
     """The surfels of a model file, read by its kind (dofsplat.io.read_model: surfel PLY,
     PCD point cloud, or a mesh sampled into surfels as ``mesh_options`` say)."""
     path = ctx.base_dir / file
+    if path.is_dir():
+        raise input_error(ctx.source, f"'{prefix}.file': is a folder, not a model file: {path}")
     if not path.is_file():
         raise input_error(ctx.source, f"'{prefix}.file': model file not found: {path}")
     try:

@@ -11,6 +11,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from dofsplat.errors import warn
+
 #: Points per batch when gathering neighbourhoods: bounds the (batch, k, 3) temporaries to a few
 #: tens of MB whatever N is.
 _BATCH = 1 << 17
@@ -168,31 +170,43 @@ def estimate_normals(
     return normals_from_neighbours(points, idx, viewpoint)
 
 
-def radii_from_kth_distance(d_k: np.ndarray, k: int) -> np.ndarray:
+def radii_from_kth_distance(d_k: np.ndarray, k: int, source: object = "points") -> np.ndarray:
     """Sample spacing from the distance to the k-th nearest neighbour (a density estimate).
 
     A disc of radius d_k around the point holds about k samples, so each sample covers an area
     pi d_k^2 / k and the spacing is h = d_k sqrt(pi / k). The radius is RADIUS_PER_SPACING * h
     (see there for the measured ripple). Zero spacing (k or more duplicates of a point) gets the
-    median of the positive radii, or 1.0 if there is none.
+    median of the positive radii, or 1.0 if there is none, with a warning naming ``source``.
     """
     h = RADIUS_PER_SPACING * np.asarray(d_k, np.float64) * np.sqrt(np.pi / k)
     good = np.isfinite(h) & (h > 0)
-    fill = float(np.median(h[good])) if good.any() else LONE_POINT_RADIUS
+    if good.all():
+        return h.astype(np.float32)
+    if good.any():
+        fill = float(np.median(h[good]))
+        warn(f"{source}: {np.count_nonzero(~good)} of {len(h)} points have {k} or more "
+             "duplicates (no spacing to measure): they get the median spacing of the others")
+    else:
+        fill = LONE_POINT_RADIUS
+        warn(f"{source}: all {len(h)} points coincide (no spacing to measure): the spacing is "
+             f"taken as {fill:g} scene unit; give the points a 'radius'")
     return np.where(good, h, fill).astype(np.float32)
 
 
-def estimate_radii(points: np.ndarray, k: int = 16) -> np.ndarray:
+def estimate_radii(points: np.ndarray, k: int = 16, source: object = "points") -> np.ndarray:
     """(N,) float32 disc radii proportional to the local sample spacing (see
     ``radii_from_kth_distance``), the radius at which the discs cover the surface.
 
     With fewer than k+1 points k = N-1 is used; a single point gets radius 1.0 (it has no
-    spacing; documented, any positive value renders it as a disc).
+    spacing; any positive value renders it as a disc), with a warning naming ``source``.
     """
     points = np.asarray(points, np.float64).reshape(-1, 3)
     n = len(points)
     if n <= 1:
+        if n == 1:
+            warn(f"{source}: a single point (no spacing to measure): radius "
+                 f"{LONE_POINT_RADIUS:g}; give it a 'radius'")
         return np.full(n, LONE_POINT_RADIUS, np.float32)
     k = min(k, n - 1)
     dist, _ = knn(points, k + 1)
-    return radii_from_kth_distance(dist[:, k], k)
+    return radii_from_kth_distance(dist[:, k], k, source)

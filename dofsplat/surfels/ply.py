@@ -185,9 +185,11 @@ def _read_nonnegative(bad: _FirstBadRow, name: str, col: np.ndarray | None) -> n
 
 
 def _estimate_missing(
-    position: np.ndarray, normal: np.ndarray | None, radius: np.ndarray | None, area_needed: bool
+    path: Path, position: np.ndarray, normal: np.ndarray | None, radius: np.ndarray | None,
+    area_needed: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Fill in normals, radii (and their zero entries) from one shared k-NN query.
+    """Fill in normals, radii (and their zero entries) from one shared k-NN query (warnings
+    name ``path``).
 
     Returns the normals, the radii and the neighbour lists (for ``area_weights``; None when no
     query was needed).
@@ -198,7 +200,7 @@ def _estimate_missing(
         return normal, radius, None
     if n <= 2:  # too few points for a plane or a density: the estimators' documented defaults
         normal = estimate_normals(position) if normal is None else normal
-        est = estimate_radii(position)
+        est = estimate_radii(position, source=path)
         radius = est if radius is None else np.where(radius == 0, est, radius)
         return normal, radius, None
     k = min(ESTIMATE_NEIGHBOURS, n - 1)
@@ -206,7 +208,7 @@ def _estimate_missing(
     if normal is None:
         normal = normals_from_neighbours(position, idx[:, : k + 1])
     if need_radius:
-        est = radii_from_kth_distance(dist[:, k], k)
+        est = radii_from_kth_distance(dist[:, k], k, path)
         radius = est if radius is None else np.where(radius == 0, est, radius)
     return normal, radius, idx
 
@@ -236,7 +238,8 @@ def read_surfel_ply(path: str | os.PathLike, *, compute_area: bool = True) -> Su
     bad.raise_if_any()
 
     area_needed = compute_area and area is None
-    normal, radius, neighbours = _estimate_missing(position, normal, radius, area_needed)
+    normal, radius, neighbours = _estimate_missing(path, position, normal, radius,
+                                                   area_needed)
     if area_needed:
         area = area_weights(position, normal, radius, neighbours=neighbours)
     return Surfels(position, normal, radius, color, alpha, area)

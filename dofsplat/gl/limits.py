@@ -1,0 +1,112 @@
+"""Will a frame fit? The image size against the GL implementation's limits, and the memory its
+render targets and read-backs take against what the machine has free, checked before any work
+(a 16384x16384 frame otherwise fails after minutes, or takes the machine's memory).
+
+The estimate counts what the renderer allocates per pixel (``dofsplat.gl.passes``: each layer's
+R32F bound, (sum rho c, sum rho) target and RGBA32F depth/opacity target; the RGBA32F resolve
+target; the postfilter's CoC and image targets) plus the host's read-back of the image. On
+llvmpipe all of it is host memory; on a GPU the targets are in its own memory, of which core GL
+tells nothing, so there the check is a conservative one.
+"""
+
+import os
+from pathlib import Path
+
+import moderngl
+
+from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
+from dofsplat.errors import DofsplatError
+from dofsplat.gl.passes import COLOR_WEIGHT_DTYPES
+from dofsplat.pipeline import scene_is_opaque
+from dofsplat.scene import Scene
+
+#: Bytes per pixel of a layer's targets, less the (sum rho c, sum rho) one: R32F + RGBA32F.
+LAYER_FIXED_BYTES = 4 + 16
+#: The resolve pass's RGBA32F image.
+RESOLVE_BYTES = 16
+#: The postfilter's RG32F CoC and RGBA32F image targets (its tile targets are 1/64 of that).
+POSTFILTER_BYTES = 8 + 16
+#: The image read back and written by the host: the texture's bytes, the float32 array, the
+#: flipped copy and the PNG encoding's temporaries. Measured: 4096x3072, pinhole (2 layers) and
+#: blurred (4 layers), peak resident memory less that of a 64x48 frame: 176 and 240 bytes per
+#: pixel, 88 and 80 of them beyond the GL targets.
+HOST_BYTES = 80
+#: The float64 RGBA sum of the lens-sample views (method accum).
+ACCUM_SUM_BYTES = 32
+MEMINFO = Path("/proc/meminfo")
+
+
+def layer_bytes(precision: str) -> int:
+    """Bytes per pixel of one layer's three targets at ``render.accumulation_precision``."""
+    return LAYER_FIXED_BYTES + 4 * int(COLOR_WEIGHT_DTYPES[precision][1])
+
+
+def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
+                       method: str) -> int:
+    """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated)."""
+    per_pixel = layers * layer_bytes(precision) + RESOLVE_BYTES + HOST_BYTES
+    if method == "postfilter":
+        per_pixel += POSTFILTER_BYTES
+    if method == "accum":
+        per_pixel += ACCUM_SUM_BYTES
+    return width * height * per_pixel
+
+
+def layers_at_most(scene: Scene, method: str) -> int:
+    """The most layers a view of ``scene`` peels (``dofsplat.pipeline.layer_budget`` without
+    building a view)."""
+    if scene.render.layers is not None:
+        return scene.render.layers
+    blurred = method == "splat" and scene.lens.aperture_radius > 0.0
+    return PINHOLE_LAYERS if not blurred and scene_is_opaque(scene) else DEFAULT_LAYER_CAP
+
+
+def available_memory_bytes() -> int | None:
+    """The memory the machine can give without swapping (MemAvailable; else the free pages);
+    None where neither is known."""
+    try:
+        for line in MEMINFO.read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        return None
+
+
+def size_limit_error(width: int, height: int, limits: dict[str, object]) -> str | None:
+    """Why a ``width`` x ``height`` render target exceeds the GL ``limits`` (``ctx.info``:
+    GL_MAX_TEXTURE_SIZE, GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS), or None."""
+    max_viewport = limits["GL_MAX_VIEWPORT_DIMS"]
+    for name, max_w, max_h in (
+        ("GL_MAX_TEXTURE_SIZE", limits["GL_MAX_TEXTURE_SIZE"], limits["GL_MAX_TEXTURE_SIZE"]),
+        ("GL_MAX_RENDERBUFFER_SIZE", limits["GL_MAX_RENDERBUFFER_SIZE"],
+         limits["GL_MAX_RENDERBUFFER_SIZE"]),
+        ("GL_MAX_VIEWPORT_DIMS", max_viewport[0], max_viewport[1]),
+    ):
+        if width > max_w or height > max_h:
+            return f"exceeds this GL's {name} ({max_w}x{max_h})"
+    return None
+
+
+def memory_error(needed: int, available: int | None) -> str | None:
+    """Why a frame needing ``needed`` bytes does not fit in ``available``, or None."""
+    if available is None or needed <= available:
+        return None
+    return (f"needs about {needed / 2**30:.1f} GiB for its render targets and read-back, more "
+            f"than the {available / 2**30:.1f} GiB this machine has available")
+
+
+def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str) -> None:
+    """A one-line DofsplatError where the scene's image is larger than GL can render or the
+    machine can hold."""
+    width, height = scene.camera.width, scene.camera.height
+    needed = frame_memory_bytes(width, height, layers_at_most(scene, method),
+                                scene.render.accumulation_precision, method)
+    reason = size_limit_error(width, height, ctx.info) or memory_error(
+        needed, available_memory_bytes())
+    if reason is not None:
+        raise DofsplatError(f"image size {width}x{height} {reason}; make camera.width/height "
+                            "(--width/--height) smaller")
