@@ -3,14 +3,19 @@
     import dofsplat
     scene = dofsplat.load_scene("scenes/default.toml")
     image = dofsplat.render(scene, aperture_radius=0.05)   # (H, W, 4) float32, linear RGBA
+    dofsplat.save_image("out.png", image)                   # or out.exr: linear float RGBA
 
 ``Renderer`` keeps its GL context and the uploaded splats across frames; ``dofsplat.reference``
 is the NumPy twin of every GPU stage.
 """
 
+import os
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
 import numpy as np
 
-from dofsplat.errors import DofsplatError
+from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
@@ -18,12 +23,20 @@ from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scen
 __all__ = [
     "DEFAULT_SCENE_PATH",
     "DofsplatError",
+    "DofsplatWarning",
     "Renderer",
     "Scene",
+    "__version__",
     "apply_overrides",
     "load_scene",
     "render",
+    "save_image",
 ]
+
+try:
+    __version__: str = version("dofsplat")  # pyproject.toml's, as installed
+except PackageNotFoundError:  # a source tree on sys.path, never installed
+    __version__ = "0+unknown"
 
 _shared_renderer: Renderer | None = None
 
@@ -35,3 +48,13 @@ def render(scene: Scene, **overrides) -> np.ndarray:
     if _shared_renderer is None:
         _shared_renderer = Renderer()
     return _shared_renderer.render(apply_overrides(scene, **overrides))
+
+
+def save_image(path: str | os.PathLike, image: np.ndarray) -> Path:
+    """Write an (H, W, 4) linear float RGBA image, rows top down (as ``render`` returns it),
+    by the extension: ``.png`` sRGB-encoded 8-bit RGB, ``.exr`` linear float RGBA. Atomic (a
+    temporary file renamed over ``path``): a failure never leaves a half-written file. Returns
+    the path; errors are one-line DofsplatErrors naming it."""
+    from dofsplat.image_io import write_image  # OpenImageIO: imported when first needed
+
+    return write_image(path, image)
