@@ -51,3 +51,32 @@ def test_focus_pull_moves_the_sharp_region(renderer):
     blue = (36, slice(30, 60), 2)  # across the far sphere (blue channel)
     assert steepest(near, *red_edge) > 1.5 * steepest(far, *red_edge)
     assert steepest(far, *blue) > 1.5 * steepest(near, *blue)
+
+
+@pytest.mark.parametrize("suffix", [".png", ".exr"])
+def test_save_image_writes_by_extension(tmp_path, small_scene, suffix):
+    from dofsplat.image_io import read_image
+
+    image = dofsplat.render(small_scene)
+    path = dofsplat.save_image(tmp_path / f"a{suffix}", image)
+    back = read_image(path)
+    if suffix == ".png":  # sRGB 8-bit RGB, decoded back to linear
+        assert back.shape == (48, 64, 3)
+        np.testing.assert_allclose(back, np.clip(image[..., :3], 0, 1), atol=0.02)
+    else:  # linear float RGBA as rendered
+        np.testing.assert_array_equal(back, image)
+    assert [p.name for p in tmp_path.iterdir()] == [f"a{suffix}"]  # no temporary left
+
+
+def test_save_image_fails_in_one_line_leaving_nothing(tmp_path):
+    with pytest.raises(dofsplat.DofsplatError, match=r"a\.tif: unsupported image extension"):
+        dofsplat.save_image(tmp_path / "a.tif", np.zeros((2, 2, 4), np.float32))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_version_is_the_package_version():
+    import tomllib
+    from pathlib import Path
+
+    pyproject = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert dofsplat.__version__ == pyproject["project"]["version"]

@@ -205,6 +205,27 @@ def test_batch_renders_frames_and_manifest_then_skips_them(in_tmp, capsys):
     assert read_image(files[0]).shape == (24, 32, 3)
 
 
+@pytest.mark.parametrize(("args", "needle"), [
+    (["-o", "/proc/f_##.png"], "/proc/manifest.json: cannot write in folder /proc"),
+    (["--manifest", "/proc/m.json"], "/proc/m.json: cannot write in folder /proc"),
+    (["-o", "/proc/f_##.png", "--manifest", "m.json"], "/proc/f_00.png: cannot write in folder"),
+    (["--manifest", "out"], "out: is a folder"),
+])
+def test_unwritable_outputs_fail_the_run_before_any_frame(in_tmp, capsys, monkeypatch, args,
+                                                          needle):
+    from dofsplat.batch import run
+
+    def no_render(*a, **k):
+        raise AssertionError("a frame was rendered before the outputs were checked")
+
+    monkeypatch.setattr(run, "run_local", no_render)
+    (in_tmp / "out").mkdir()
+    assert main(["batch", str(_spec(in_tmp)), "--quiet", *args]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("dofsplat: error: ") and needle in err, err
+    assert list((in_tmp / "out").iterdir()) == []
+
+
 def test_a_failed_frame_is_reported_and_the_others_kept(in_tmp, capsys):
     spec = _spec(in_tmp, frames=4)
     (in_tmp / "out" / "f_002.png").mkdir(parents=True)  # frame 2 cannot be written

@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from dofsplat.errors import DofsplatWarning
 from dofsplat.surfels.estimate import RADIUS_PER_SPACING, estimate_normals, estimate_radii
 
 
@@ -115,13 +116,25 @@ def test_radius_matches_grid_spacing(spacing: float):
 def test_duplicates_get_the_median_radius():
     p = jittered_grid(20, 0.1)
     p = np.concatenate([p, np.tile(p[:1], (20, 1))])  # 21 copies of point 0
-    r = estimate_radii(p)
+    with pytest.warns(DofsplatWarning, match=r"^scan: 21 of 420 points have 16 or more dup"):
+        r = estimate_radii(p, source="scan")
     assert np.all(np.isfinite(r)) and np.all(r > 0)
     np.testing.assert_allclose(r[-1], np.median(r[r != r[-1]]), rtol=0.05)
 
 
 def test_radii_of_tiny_sets():
     assert estimate_radii(np.zeros((0, 3))).shape == (0,)
-    np.testing.assert_array_equal(estimate_radii(np.zeros((1, 3))), [1.0])
+    with pytest.warns(DofsplatWarning, match="a single point"):
+        np.testing.assert_array_equal(estimate_radii(np.zeros((1, 3))), [1.0])
     r = estimate_radii(np.array([[0.0, 0, 0], [2.0, 0, 0]]))
     assert np.all(np.isfinite(r)) and np.all(r > 0)
+
+
+def test_coincident_points_get_radius_one_with_a_warning():
+    with pytest.warns(DofsplatWarning, match="all 30 points coincide"):
+        np.testing.assert_array_equal(estimate_radii(np.ones((30, 3))), np.ones(30))
+
+
+def test_distinct_points_give_no_warning(recwarn):
+    estimate_radii(jittered_grid(10, 0.1))
+    assert not [w for w in recwarn if issubclass(w.category, DofsplatWarning)]

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from plyfile import PlyData, PlyElement
 
 from dofsplat.constants import MAX_LAYERS
-from dofsplat.errors import DofsplatError
+from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.scene import Lens, RenderSettings, Scene, shapes
 from dofsplat.scene.camera import Camera, coc_radius_px
 from dofsplat.scene.config import (
@@ -85,7 +85,7 @@ BAD_SCENES = [
     ("[lens]\nf_number = 0\nfocal_length = 0.05", "'lens.f_number' must be > 0"),
     ("[lens]\nf_number = 2.0\nfocal_length = -0.05", "'lens.focal_length' must be > 0"),
     ("[lens]\nfocus_distance = 0.0", "'lens.focus_distance' must be > 0"),
-    ("[lens]\nfocus_distance = -inf", "'lens.focus_distance' must be finite"),
+    ("[lens]\nfocus_distance = -inf", "'lens.focus_distance' must be > 0 (got -inf)"),
     ("[lens]\nkappa = 0.0", "'lens.kappa' must be > 0"),
     ("lens = 1", "'lens' must be a table"),
     # render
@@ -194,7 +194,8 @@ def test_missing_scene_file_is_one_line(tmp_path):
 def test_load_scene_records_its_path(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("[camera]\nwidth = 64\nheight = 48\n")
-    scene = load_scene(path)
+    with pytest.warns(DofsplatWarning, match="no \\[\\[model\\]\\]: the image is the background"):
+        scene = load_scene(path)
     assert scene.path == path and scene.camera.width == 64
 
 
@@ -241,6 +242,13 @@ def test_f_number_form_gives_the_aperture_radius():
 def test_focus_at_infinity():
     lens = parse("[lens]\naperture_radius = 0.1\nfocus_distance = inf\nkappa = 0.7").lens
     assert math.isinf(lens.focus_distance) and lens.inverse_focus == 0.0 and lens.kappa == 0.7
+
+
+def test_focus_inf_as_a_string_is_infinity_too():
+    assert math.isinf(parse('[lens]\nfocus_distance = "inf"').lens.focus_distance)
+    with pytest.raises(DofsplatError, match=r"'lens.focus_distance' must be a number or inf "
+                                            r"\(got \"far\"\)"):
+        parse('[lens]\nfocus_distance = "far"')
 
 
 # --- models and transforms ---------------------------------------------------------------

@@ -1,0 +1,64 @@
+"""Will a frame fit (dofsplat.gl.limits): the image size against GL's limits and the memory its
+targets take against the machine's, decided before any work."""
+
+import pytest
+from conftest import CARD_OVER_WALL, make_scene
+
+from dofsplat.errors import DofsplatError
+from dofsplat.gl import limits
+from dofsplat.scene.config import apply_overrides
+
+LIMITS = {"GL_MAX_TEXTURE_SIZE": 8192, "GL_MAX_RENDERBUFFER_SIZE": 4096,
+          "GL_MAX_VIEWPORT_DIMS": (16384, 2048)}
+
+
+@pytest.mark.parametrize(("size", "reason"), [
+    ((4096, 2048), None),
+    ((8193, 100), "GL_MAX_TEXTURE_SIZE (8192x8192)"),
+    ((5000, 100), "GL_MAX_RENDERBUFFER_SIZE (4096x4096)"),
+    ((100, 2049), "GL_MAX_VIEWPORT_DIMS (16384x2048)"),
+])
+def test_size_limits(size, reason):
+    error = limits.size_limit_error(*size, LIMITS)
+    assert (error is None) if reason is None else (reason in error)
+
+
+def test_frame_memory_counts_each_target():
+    # 2 float32 layers (4 + 16 + 16 bytes each), the resolve target, the host's read-back
+    assert limits.frame_memory_bytes(10, 10, 2, "float32", "splat") == 100 * (72 + 16 + 80)
+    # float16 colour sums take 8 bytes a layer less; accum adds its float64 sum
+    assert limits.frame_memory_bytes(10, 10, 2, "float16", "accum") == 100 * (56 + 16 + 80 + 32)
+    assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 16 + 80
+                                                                                  + 24)
+
+
+def test_memory_check():
+    assert limits.memory_error(2**30, 2**31) is None
+    assert limits.memory_error(2**30, None) is None  # unknown: not refused
+    reason = limits.memory_error(3 * 2**30, 2**29)
+    assert "about 3.0 GiB" in reason and "the 512.0 MiB this machine has" in reason
+
+
+def test_layers_at_most_follows_the_layer_budget():
+    scene = make_scene(CARD_OVER_WALL)
+    blurred = apply_overrides(scene, aperture_radius=0.05, focus_distance=2.0)
+    assert limits.layers_at_most(scene, "splat") == 2  # opaque pinhole view
+    assert limits.layers_at_most(blurred, "splat") == 4
+    assert limits.layers_at_most(blurred, "accum") == 2  # its lens views are pinhole views
+    assert limits.layers_at_most(apply_overrides(blurred, layers=7), "splat") == 7
+
+
+def test_available_memory_is_read_from_meminfo(tmp_path, monkeypatch):
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       24683588 kB\nMemAvailable:    1000 kB\n")
+    monkeypatch.setattr(limits, "MEMINFO", meminfo)
+    assert limits.available_memory_bytes() == 1000 * 1024
+    monkeypatch.setattr(limits, "MEMINFO", tmp_path / "absent")
+    assert limits.available_memory_bytes() > 0  # os.sysconf's free pages
+
+
+def test_renderer_refuses_a_frame_that_does_not_fit(renderer, monkeypatch):
+    monkeypatch.setattr(limits, "available_memory_bytes", lambda: 2**19)
+    scene = make_scene(CARD_OVER_WALL)  # 80x60, 2 layers: 168 bytes a pixel
+    with pytest.raises(DofsplatError, match=r"^image size 80x60 needs about 0\.8 MiB .* 0\.5 MiB"):
+        renderer.render(scene)
