@@ -320,6 +320,8 @@ def test_convert_failures_leave_nothing_behind(tmp_path, capsys):
     assert main(["convert", str(_textured_quad(tmp_path)), "-o",
                  str(tmp_path / "nope" / "o.ply")]) == 1
     assert "does not exist" in capsys.readouterr().err
+    assert main(["convert", str(_textured_quad(tmp_path)), "-o", "/proc/o.ply"]) == 1
+    assert "/proc/o.ply: cannot write in folder /proc" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["bad.obj", "quad.mtl", "quad.png", "quad_neg.obj"])
 

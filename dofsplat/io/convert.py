@@ -17,15 +17,13 @@ def convert(source: str | Path, output: str | Path, *, samples: int | None = Non
     """Read ``source`` with :func:`dofsplat.io.read_model`, write ``output`` (a surfel PLY).
     Returns a summary: surfels, kind, seconds (reading and estimation; the write excluded)."""
     from dofsplat.io import model_kind, read_model
+    from dofsplat.output_paths import check_writable
     from dofsplat.surfels.ply import write_surfel_ply
 
     source, output = Path(source), Path(output)
     if output.suffix.lower() != ".ply":
         raise DofsplatError(f"{output}: the output must be a .ply file (got '{output.suffix}')")
-    if output.is_dir():
-        raise DofsplatError(f"{output}: is a folder")
-    if str(output.parent) and not output.parent.is_dir():
-        raise DofsplatError(f"{output}: folder {output.parent} does not exist")
+    check_writable(output)
     if output.exists() and source.exists() and output.resolve() == source.resolve():
         raise DofsplatError(f"{output}: is the input file; give another output name")
     start = time.perf_counter()
