@@ -62,3 +62,15 @@ def test_renderer_refuses_a_frame_that_does_not_fit(renderer, monkeypatch):
     scene = make_scene(CARD_OVER_WALL)  # 80x60, 2 layers: 168 bytes a pixel
     with pytest.raises(DofsplatError, match=r"^image size 80x60 needs about 0\.8 MiB .* 0\.5 MiB"):
         renderer.render(scene)
+
+
+def test_targets_made_already_count_as_held(renderer, monkeypatch):
+    """A second frame at the same size reuses the first one's targets: the machine's available
+    memory no longer counts them, nor does the check."""
+    scene = make_scene(CARD_OVER_WALL)
+    renderer.render(scene)  # 80x60: 2 layers (36 bytes a pixel each) and the image (16) made
+    needed, held = 80 * 60 * (2 * 36 + 16 + 80), 80 * 60 * (2 * 36 + 16)
+    monkeypatch.setattr(limits, "available_memory_bytes", lambda: needed - held + 1)
+    renderer.render(scene)
+    with pytest.raises(DofsplatError, match=r"^image size 81x60 needs about"):
+        renderer.render(apply_overrides(scene, width=81))

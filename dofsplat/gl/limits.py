@@ -95,16 +95,22 @@ def memory_error(needed: int, available: int | None) -> str | None:
     """Why a frame needing ``needed`` bytes does not fit in ``available``, or None."""
     if available is None or needed <= available:
         return None
-    return (f"needs about {needed / 2**30:.1f} GiB for its render targets and read-back, more "
-            f"than the {available / 2**30:.1f} GiB this machine has available")
+    return (f"needs about {_size(needed)} for its render targets and read-back, more than "
+            f"the {_size(available)} this machine has available")
 
 
-def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str) -> None:
+def _size(n: int) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
+
+
+def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str,
+                     resident_bytes: int = 0) -> None:
     """A one-line DofsplatError where the scene's image is larger than GL can render or the
-    machine can hold."""
+    machine can hold. ``resident_bytes``: of the memory the frame needs, what its renderer holds
+    already (targets made for an earlier frame), which the available memory no longer counts."""
     width, height = scene.camera.width, scene.camera.height
     needed = frame_memory_bytes(width, height, layers_at_most(scene, method),
-                                scene.render.accumulation_precision, method)
+                                scene.render.accumulation_precision, method) - resident_bytes
     reason = size_limit_error(width, height, ctx.info) or memory_error(
         needed, available_memory_bytes())
     if reason is not None:

@@ -344,6 +344,9 @@ class ResolvePass:
         })
         self._targets: dict[tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]] = {}
 
+    def has_target(self, size: tuple[int, int]) -> bool:
+        return size in self._targets
+
     def target(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
         if size not in self._targets:
             tex = self.ctx.texture(size, 4, dtype="f4")

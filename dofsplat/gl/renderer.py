@@ -18,7 +18,7 @@ from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
 from dofsplat.frame import Frame
 from dofsplat.gl.context import create_headless_context, gl_renderer
-from dofsplat.gl.limits import check_frame_fits
+from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
     LayerPasses,
     LayerTarget,
@@ -196,7 +196,7 @@ class Renderer:
         (:func:`dofsplat.gl.limits.check_frame_fits`).
         """
         method = method or scene.render.method
-        check_frame_fits(self.ctx, scene, method)
+        check_frame_fits(self.ctx, scene, method, self._resident_target_bytes(scene))
         self._make_image_target(scene.camera.width, scene.camera.height)
         frames = self.frames(scene, method, samples)
         times, image, layers = [], None, 0
@@ -208,6 +208,17 @@ class Renderer:
                 times.append(1e3 * (time.perf_counter() - start))
         self.stats = self._stats(scene, method, frames, statistics.median(times), layers)
         return image
+
+    def _resident_target_bytes(self, scene: Scene) -> int:
+        """Bytes of the layer and image targets made already at the scene's size and precision
+        (reused by its next frame)."""
+        size = (scene.camera.width, scene.camera.height)
+        precision = scene.render.accumulation_precision
+        targets = self._targets
+        same = targets is not None and (targets.size, targets.precision) == (size, precision)
+        layers = len(targets.layers) if same else 0
+        image = RESOLVE_BYTES if self.resolve_pass.has_target(size) else 0
+        return size[0] * size[1] * (layers * layer_bytes(precision) + image)
 
     def _make_image_target(self, width: int, height: int) -> None:
         """The resolve pass's RGBA32F target, made before any work: an implementation may
