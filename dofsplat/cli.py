@@ -120,11 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from dofsplat.batch import register as register_batch  # argparse only: no tqdm, no GL
     from dofsplat.bench import register as register_benchmarks  # argparse only: no matplotlib
+    from dofsplat.cache import register as register_cache
     from dofsplat.io.convert import register as register_convert  # argparse only: no trimesh
 
     register_convert(commands)
     register_batch(commands)
     register_benchmarks(commands)
+    register_cache(commands)
     return parser
 
 

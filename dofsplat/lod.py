@@ -15,12 +15,12 @@ surfel is covered exactly once; the kernel then adds only the rest of the DOF va
 """
 
 import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from dofsplat import cache
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.frame import Frame
 from dofsplat.surfels import Surfels, tangent_frame
@@ -210,14 +210,6 @@ def node_levels(h: Hierarchy, index: np.ndarray) -> np.ndarray:
 
 
 # --- cache -----------------------------------------------------------------------------------
-def cache_dir() -> Path:
-    """$DOFSPLAT_CACHE_DIR, else $XDG_CACHE_HOME/dofsplat, else ~/.cache/dofsplat."""
-    if os.environ.get("DOFSPLAT_CACHE_DIR"):
-        return Path(os.environ["DOFSPLAT_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "dofsplat"
-
-
 def content_key(surfels: Surfels) -> str:
     digest = hashlib.blake2b(digest_size=16)
     digest.update(f"lod-v{CACHE_VERSION}-{ROOT_NODES}-{MIN_REDUCTION}".encode())
@@ -227,28 +219,25 @@ def content_key(surfels: Surfels) -> str:
     return digest.hexdigest()
 
 
+def cache_path(surfels: Surfels) -> Path:
+    """The cache entry of the hierarchy of ``surfels``."""
+    return cache.entries_dir() / f"{content_key(surfels)}{cache.ENTRY_SUFFIX}"
+
+
 def load_or_build(surfels: Surfels, use_cache: bool = True) -> Hierarchy:
-    """The hierarchy of ``surfels`` from the cache, or built (and cached when that is possible:
-    a read-only or missing cache folder only costs the rebuild)."""
-    path = cache_dir() / "lod" / f"{content_key(surfels)}.npz"
+    """The hierarchy of ``surfels`` from the cache (:mod:`dofsplat.cache`: bounded, least
+    recently used entries evicted), or built and cached."""
+    path = cache_path(surfels)
     if use_cache and path.is_file():
         try:
             with np.load(path, allow_pickle=False) as data:
-                return Hierarchy(**{k: data[k] for k in Hierarchy.__dataclass_fields__})
+                h = Hierarchy(**{k: data[k] for k in Hierarchy.__dataclass_fields__})
+            cache.touch(path)
+            return h
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache entry is rebuilt below
     h = build_hierarchy(surfels)
     if use_cache:
-        _save_atomic(path, h)
+        cache.write_entry(path, lambda f: np.savez(
+            f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__}))
     return h
-
-
-def _save_atomic(path: Path, h: Hierarchy) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as f:
-            np.savez(f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__})
-        os.replace(tmp, path)
-    except OSError:
-        pass

@@ -1,6 +1,8 @@
-"""Shared fixtures: one headless GL renderer per test session, and small scenes as dicts."""
+"""Shared fixtures: one headless GL renderer per test session, a temporary LOD cache, and
+small scenes as dicts."""
 
 import copy
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,19 @@ from dofsplat.scene.config import scene_from_dict
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO.parent / "shared" / "models"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def temporary_cache(tmp_path_factory):
+    """The LOD cache of this session's renders, its subprocesses' too: never the user's."""
+    saved = os.environ.get("DOFSPLAT_CACHE_DIR")
+    folder = tmp_path_factory.mktemp("cache")
+    os.environ["DOFSPLAT_CACHE_DIR"] = str(folder)
+    yield folder
+    if saved is None:
+        del os.environ["DOFSPLAT_CACHE_DIR"]
+    else:
+        os.environ["DOFSPLAT_CACHE_DIR"] = saved
 
 
 @pytest.fixture(scope="session")

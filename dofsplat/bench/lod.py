@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from dofsplat import lod
+from dofsplat import cache, lod
 from dofsplat.bench.common import (
     FrameTiming,
     aperture_for_coc,
@@ -165,7 +165,7 @@ def hierarchy_times(scene: Scene) -> dict[str, Any]:
     build_ms = reload_ms = 0.0
     nodes, hits = 0, True
     for model in scene.models:
-        path = lod.cache_dir() / "lod" / f"{lod.content_key(model.surfels)}.npz"
+        path = lod.cache_path(model.surfels)
         if not path.is_file():
             lod.load_or_build(model.surfels)  # warm it (a no-op where the cache is read-only)
         hits &= path.is_file()
@@ -175,7 +175,7 @@ def hierarchy_times(scene: Scene) -> dict[str, Any]:
         _, ms = timed(lambda m=model: lod.load_or_build(m.surfels))
         reload_ms += ms
     return {"surfels": scene.surfel_count, "nodes": nodes, "build_hierarchy_ms": build_ms,
-            "load_or_build_warm_ms": reload_ms, "cache_hit": hits, "cache_dir": lod.cache_dir()}
+            "load_or_build_warm_ms": reload_ms, "cache_hit": hits, "cache_dir": cache.cache_dir()}
 
 
 def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
