@@ -10,9 +10,11 @@ import pytest
 
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene.config import scene_from_dict
+from dofsplat.shared import find_shared
 
 REPO = Path(__file__).resolve().parents[1]
-MODELS = REPO.parent / "shared" / "models"
+#: The shared real models (../shared/models beside the checkout, or $DOFSPLAT_SHARED/models).
+MODELS = (find_shared() or REPO.parent / "shared") / "models"
 
 
 @pytest.fixture(scope="session", autouse=True)

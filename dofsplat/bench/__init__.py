@@ -41,13 +41,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                        help=f"output folder (default: {DEFAULT_OUT}/)")
     bench.add_argument("--scan", type=Path, default=None,
                        help="vertex PLY of a real scan for trade and lod (default: "
-                            "shared/models/igea.ply next to the repository, skipped when absent)")
+                            "shared/models/igea.ply in ./shared, ../shared, the checkout's "
+                            "../shared or $DOFSPLAT_SHARED; skipped with a note when absent)")
     bench.set_defaults(run=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from dofsplat.bench.common import log, require_matplotlib
-    from dofsplat.bench.scenes import DEFAULT_SCAN
+    from dofsplat.bench.scenes import default_scan
     from dofsplat.errors import DofsplatError
 
     unknown = [p for p in args.parts if p not in PARTS]
@@ -59,7 +60,7 @@ def _run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     for part in parts:
         module = importlib.import_module(f"dofsplat.bench.{part}")
-        options = {"scan": args.scan or DEFAULT_SCAN} if part in SCAN_PARTS else {}
+        options = {"scan": args.scan or default_scan()} if part in SCAN_PARTS else {}
         module.main(quick=args.quick, out=args.out, **options)
     log(f"dofsplat bench: {', '.join(parts)} in {time.perf_counter() - start:.0f} s; "
         f"results in {args.out}/")

@@ -46,11 +46,10 @@ from dofsplat.bench.common import (
 )
 from dofsplat.bench.metrics import psnr
 from dofsplat.bench.scenes import (
-    DEFAULT_SCAN,
     BenchScene,
     default_scene,
     dense_scene,
-    scan_scene,
+    scan_scene_or_note,
 )
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
@@ -89,17 +88,17 @@ class LodBenchConfig:
     psnr_frame_cap_s: float  # ... or, on the PSNR scene (its image is needed), than this
     accum_samples: int  # lens samples of the reference on the PSNR scene; 0: no PSNR
     dense_surfels: int | None  # surfels of scene (b); None: leave it out
-    scan: Path | None  # vertex PLY of scene (c); None: leave it out
+    scan: Path | None  # vertex PLY of scene (c); None: no shared folder found
     lod_bias: float | None = None  # None: the scene's (the default, DEFAULT_LOD_BIAS)
 
     @classmethod
-    def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+    def quick(cls, scan: Path | None) -> "LodBenchConfig":
         return cls("quick", QUICK_COC_PX, 96, 72, repeats=2, point_budget_s=2.0,
                    frame_cap_s=6.0, psnr_frame_cap_s=6.0, accum_samples=64,
                    dense_surfels=DENSE_SURFELS, scan=scan)
 
     @classmethod
-    def full(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+    def full(cls, scan: Path | None) -> "LodBenchConfig":
         return cls("full", FULL_COC_PX, 160, 120, repeats=3, point_budget_s=6.0,
                    frame_cap_s=120.0, psnr_frame_cap_s=240.0, accum_samples=256,
                    dense_surfels=DENSE_SURFELS, scan=scan)
@@ -274,11 +273,9 @@ def make_scenes(config: LodBenchConfig, notes: list[str]) -> list[BenchScene]:
     if config.dense_surfels is not None:
         scenes.append(dense_scene(config.dense_surfels, config.width, config.height,
                                   scenes[0].scene.surfel_count))
-    if config.scan is not None:
-        if config.scan.is_file():
-            scenes.append(scan_scene(config.scan, config.width, config.height))
-        else:
-            notes.append(f"scan scene skipped: {config.scan} not found")
+    scan = scan_scene_or_note(config.scan, config.width, config.height, notes)
+    if scan is not None:
+        scenes.append(scan)
     return scenes
 
 
@@ -433,6 +430,6 @@ def _count(n: int) -> str:
     return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e3 else str(n)
 
 
-def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
+def main(*, quick: bool, out: Path, scan: Path | None) -> dict[str, Any]:
     """The ``dofsplat bench lod`` command."""
     return run(LodBenchConfig.quick(scan) if quick else LodBenchConfig.full(scan), out)

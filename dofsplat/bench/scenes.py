@@ -17,12 +17,13 @@ from dofsplat.errors import DofsplatError
 from dofsplat.scene import Light, Model, RenderSettings, Scene
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene, scene_from_dict
+from dofsplat.shared import not_found_note, shared_model
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import area_weights
 from dofsplat.surfels.estimate import estimate_normals, estimate_radii
 
-#: The real scan used when present (the repository's sibling ``shared/models`` folder).
-DEFAULT_SCAN = Path(__file__).resolve().parents[3] / "shared" / "models" / "igea.ply"
+#: The real scan used by default, from the shared models (see dofsplat.shared).
+DEFAULT_SCAN_NAME = "igea.ply"
 #: Colour of the scan (it has none), linear RGB: a plaster white.
 SCAN_COLOR = (0.78, 0.74, 0.68)
 #: The scan is seen from this direction (its face looks along +z, y up), framed to fit.
@@ -123,6 +124,22 @@ def scan_scene(path: Path, width: int, height: int) -> BenchScene:
     )
     return BenchScene(path.stem, scene, f"{path.name}: vertices only, normals, radii and area "
                       "weights estimated", ms / 1e3, info=info)
+
+
+def default_scan() -> Path | None:
+    """The shared models' igea.ply, or None where no shared folder is found."""
+    return shared_model(DEFAULT_SCAN_NAME)
+
+
+def scan_scene_or_note(scan: Path | None, width: int, height: int,
+                       notes: list[str]) -> BenchScene | None:
+    """:func:`scan_scene` of ``scan``; where it is missing (None: no shared folder was found),
+    None and a note saying where it was looked for."""
+    if scan is not None and scan.is_file():
+        return scan_scene(scan, width, height)
+    notes.append(f"scan scene skipped: {scan} not found" if scan is not None
+                 else f"scan scene skipped: {not_found_note()}")
+    return None
 
 
 def file_scene(path: Path, width: int, height: int) -> BenchScene:

@@ -37,7 +37,7 @@ from dofsplat.bench.common import (
     timed,
 )
 from dofsplat.bench.metrics import image_errors, require_metrics
-from dofsplat.bench.scenes import DEFAULT_SCAN, BenchScene, file_scene, scan_scene
+from dofsplat.bench.scenes import BenchScene, file_scene, scan_scene_or_note
 from dofsplat.constants import DEFAULT_LOD_BIAS
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides
@@ -64,19 +64,19 @@ class TradeBenchConfig:
     lod_biases: tuple[float, ...]  # splat settings with LOD; one more without LOD
     repeats: int  # timed frames per point after the warm-up (fewer where the budget ends)
     point_budget_s: float
-    scan: Path | None
+    scan: Path | None  # vertex PLY of the scan scenes; None: no shared folder found
 
     def __post_init__(self) -> None:
         if DEFAULT_LOD_BIAS not in self.lod_biases:  # the fast method the summary is about
             raise ValueError(f"lod_biases must include the default, {DEFAULT_LOD_BIAS:g}")
 
     @classmethod
-    def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "TradeBenchConfig":
+    def quick(cls, scan: Path | None) -> "TradeBenchConfig":
         return cls("quick", 96, 72, reference_samples=64, accum_samples=(4, 16),
                    lod_biases=(DEFAULT_LOD_BIAS,), repeats=1, point_budget_s=1.0, scan=scan)
 
     @classmethod
-    def full(cls, scan: Path | None = DEFAULT_SCAN) -> "TradeBenchConfig":
+    def full(cls, scan: Path | None) -> "TradeBenchConfig":
         return cls("full", 160, 120, reference_samples=1024,
                    accum_samples=(4, 8, 16, 32, 64, 128, 256),
                    lod_biases=(0.0625, DEFAULT_LOD_BIAS, 1.0, 4.0), repeats=5,
@@ -111,12 +111,10 @@ def make_scenes(config: TradeBenchConfig, notes: list[str]) -> list[BenchScene]:
     folder = DEFAULT_SCENE_PATH.parent
     scenes = [file_scene(folder / name, config.width, config.height) for name in SCENE_FILES]
     strong = [_with_coc(scenes[0], STRONG_COC_FRACTION, config.width, "default strong")]
-    if config.scan is not None and config.scan.is_file():
-        scan = scan_scene(config.scan, config.width, config.height)
+    scan = scan_scene_or_note(config.scan, config.width, config.height, notes)
+    if scan is not None:
         scenes.append(_with_coc(scan, SCAN_COC_FRACTION, config.width, scan.name))
         strong.append(_with_coc(scan, STRONG_COC_FRACTION, config.width, f"{scan.name} strong"))
-    elif config.scan is not None:
-        notes.append(f"scan scene skipped: {config.scan} not found")
     return scenes + strong
 
 
@@ -348,7 +346,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
+def main(*, quick: bool, out: Path, scan: Path | None) -> dict[str, Any]:
     """The ``dofsplat bench trade`` command."""
     config = TradeBenchConfig.quick(scan) if quick else TradeBenchConfig.full(scan)
     return run(config, out)
