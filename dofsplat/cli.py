@@ -64,9 +64,11 @@ def load_with_overrides(args: argparse.Namespace):
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    from dofsplat import progress
     from dofsplat.gl.renderer import Renderer
     from dofsplat.image_io import check_output_path, write_image
 
+    progress.set_quiet(args.quiet)
     output = check_output_path(args.output)
     stats_path = Path(args.stats) if args.stats else None
     if args.repeat < 1:
@@ -101,6 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--repeat", type=int, default=1,
                         help="time N frames after one warm-up (frame_ms = median)")
     render.add_argument("--stats", help="write frame statistics to this JSON file")
+    render.add_argument("--quiet", action="store_true",
+                        help="no progress bars (shown on a terminal for work over 2 s)")
     render.set_defaults(run=cmd_render)
 
     view = commands.add_parser(

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dofsplat import cache
+from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.frame import Frame
 from dofsplat.surfels import Surfels, tangent_frame
@@ -128,21 +128,24 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
                  aalpha=area * levels[0]["alpha"], asigma2=area * sigma2)
         del app, rel, normal, sigma2
         count = n
-        for _ in range(MAX_LEVELS):
-            cell = cell >> 1
-            # first: one member of each new node, whose (coarser) cell and direction it keeps.
-            keys, first, parent = np.unique(_cell_keys(cell, direction), return_index=True,
-                                            return_inverse=True)
-            groups = len(keys)
-            if groups > MIN_REDUCTION * count:
-                break
-            parents.append(parent)
-            m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
-            cell, direction = cell[first], direction[first]
-            levels.append(_node_level(m, centre))
-            count = groups
-            if groups <= ROOT_NODES:
-                break
+        with progress.bar(None, f"LOD levels of {n} surfels", unit="level") as built:
+            for _ in range(MAX_LEVELS):
+                cell = cell >> 1
+                # first: one member of each new node, whose (coarser) cell and direction it
+                # keeps.
+                keys, first, parent = np.unique(_cell_keys(cell, direction), return_index=True,
+                                                return_inverse=True)
+                groups = len(keys)
+                if groups > MIN_REDUCTION * count:
+                    break
+                parents.append(parent)
+                m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
+                cell, direction = cell[first], direction[first]
+                levels.append(_node_level(m, centre))
+                built.update()
+                count = groups
+                if groups <= ROOT_NODES:
+                    break
 
     offsets = np.cumsum([0] + [len(lv["area"]) for lv in levels])
     parent_all = np.full(offsets[-1], -1, np.int64)

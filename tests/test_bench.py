@@ -7,6 +7,7 @@ fragment count of the ceiling pass): frame times are never compared with thresho
 
 import dataclasses
 import importlib.util
+import itertools
 import json
 
 import numpy as np
@@ -85,7 +86,9 @@ def test_bench_lod_tiny_run_writes_json_and_chart(renderer, tmp_path, monkeypatc
     assert summary["lod_slowest_coc_px"] in (0.0, 8.0)
     if plot:
         assert (tmp_path / "out" / "lod-test.png").stat().st_size > 10_000
-    assert f"default: {default['surfels']} surfels" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"default: {default['surfels']} surfels" in out
+    assert "identical" in out and "200.0 dB" not in out  # the tables name identical images
 
 
 # --- trade ---------------------------------------------------------------------------------------
@@ -153,8 +156,41 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
         assert by_label["accum 2"]["psnr_db"] < 100
         assert any(p["pareto"] for p in s["points"])
         assert s["fast"]["label"] == "splat LOD 0.25" and s["fast"]["psnr_db"]["accum_ms"] > 0
+    table = bench_trade.report(data)  # accum 8 is the reference itself: "identical"
+    assert table.count("| identical |") == len(data["scenes"]) and "200.00" not in table
     if plot:
         assert (tmp_path / "trade-test.png").stat().st_size > 10_000
+        for ax in bench_trade.trade_figure(data).axes:
+            assert not _overlapping_x_labels(ax), ax.get_title()
+
+
+def _overlapping_x_labels(ax) -> list[str]:
+    """The x tick labels (drawn, non-empty) whose boxes overlap the next one's."""
+    ax.figure.canvas.draw()
+    renderer = ax.figure.canvas.get_renderer()
+    low, high = sorted(ax.get_xlim())
+    ticks = ax.xaxis.get_major_ticks() + ax.xaxis.get_minor_ticks()
+    boxes = sorted(((t.label1.get_window_extent(renderer), t.label1.get_text()) for t in ticks
+                    if t.label1.get_visible() and t.label1.get_text()
+                    and low <= t.get_loc() <= high), key=lambda box: box[0].x0)
+    return [text for (a, text), (b, _) in itertools.pairwise(boxes) if a.x1 > b.x0]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("matplotlib") is None, reason="needs matplotlib")
+@pytest.mark.parametrize("times_ms", [[190, 260, 1100, 3500], [60, 110, 700, 2500],
+                                      [12, 85, 2000, 30000], [40, 95]])
+def test_frame_time_axis_labels_do_not_overlap(times_ms):
+    """The spans of ``bench trade --quick`` (about a decade: matplotlib labels every minor tick
+    there) and of the full run."""
+    from dofsplat.bench.common import pyplot
+
+    fig, ax = pyplot().subplots(figsize=(5.2, 4.2))
+    ax.plot(times_ms, range(len(times_ms)), "o")
+    bench_trade.time_axis(ax, times_ms)
+    fig.tight_layout()
+    assert not _overlapping_x_labels(ax)
+    assert len([t for t in ax.get_xticklabels() if t.get_text()]) >= 1
+    pyplot().close(fig)
 
 
 # --- ceiling -------------------------------------------------------------------------------------

@@ -38,7 +38,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                         "beside the frames)")
     parser.add_argument("--force", action="store_true",
                         help="render every frame again, finished or not")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar of frames (the "
+                        "frames' own bars, e.g. accum lens samples, are never shown in a batch)")
     cluster = parser.add_argument_group(
         "cluster", "--executor ray renders the frames on a Ray cluster (pip install "
         "'dofsplat[cluster]'); the driver still writes every frame and the manifest here")

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from dofsplat import progress
 from dofsplat.batch.spec import (
     BatchSpec,
     apply_frame,
@@ -150,6 +151,7 @@ def _worker_init(parent_pid: int, spec: BatchSpec, lp_threads: int | None) -> No
     orphan must not go on rendering, or hang on a queue nobody writes to."""
     if lp_threads and "LP_NUM_THREADS" not in os.environ:
         os.environ["LP_NUM_THREADS"] = str(lp_threads)
+    progress.set_quiet()  # the parent's bar counts the frames
     _worker_state["spec"] = spec
 
     def watch() -> None:
@@ -290,7 +292,8 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
     write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
     try:
         if todo:
-            (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
+            with progress.quiet():  # the frames' own bars would break the bar of frames
+                (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
     finally:
         bar.close()
     summary = {"rendered": len(todo) - len(failed), "skipped": spec.frames - len(todo),

@@ -44,7 +44,7 @@ from dofsplat.bench.common import (
     time_frames,
     timed,
 )
-from dofsplat.bench.metrics import psnr
+from dofsplat.bench.metrics import IDENTICAL_DB, psnr, psnr_text
 from dofsplat.bench.scenes import (
     BenchScene,
     default_scene,
@@ -62,9 +62,6 @@ QUICK_COC_PX = (0.0, 4.0, 32.0)
 SUMMARY_COC_PX = 32.0
 #: Surfel count of the dense scene (b).
 DENSE_SURFELS = 1_000_000
-
-#: PSNRs at or above this are identical images (``common.psnr`` caps them at 200 dB).
-IDENTICAL_DB = 100.0
 
 #: No-LOD cost model, only used to skip points predicted to be too slow: the fragments of a
 #: splat grow with its footprint variance, ~ (1 + (R / 8 px)^2), and a blurred view peels
@@ -205,7 +202,7 @@ def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
 
 
 def _db(value: float | None) -> str:
-    return "  n/a  " if value is None else f"{value:5.1f} dB"
+    return "n/a" if value is None else psnr_text(value)
 
 
 def _frame_ms(points: list[dict[str, Any]], coc: float) -> float | None:

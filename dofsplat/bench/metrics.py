@@ -15,6 +15,8 @@ from dofsplat.image_io import linear_to_srgb
 
 #: PSNR of two identical images: the MSE is floored so that the value stays finite in JSON.
 PSNR_MSE_FLOOR = 1e-20
+#: PSNRs at or above this are identical images (``psnr`` caps them at 200 dB); tables say so.
+IDENTICAL_DB = 100.0
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -22,6 +24,11 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     diff = np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]
     mse = float(np.mean(diff * diff))
     return 10.0 * math.log10(1.0 / max(mse, PSNR_MSE_FLOOR))
+
+
+def psnr_text(db: float, digits: int = 1, unit: str = " dB") -> str:
+    """A PSNR for reports and tables: "identical" for identical images, else the value."""
+    return "identical" if db >= IDENTICAL_DB else f"{db:.{digits}f}{unit}"
 
 
 def displayed(image: np.ndarray) -> np.ndarray:

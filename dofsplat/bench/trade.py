@@ -36,7 +36,7 @@ from dofsplat.bench.common import (
     time_frames,
     timed,
 )
-from dofsplat.bench.metrics import image_errors, require_metrics
+from dofsplat.bench.metrics import image_errors, psnr_text, require_metrics
 from dofsplat.bench.scenes import BenchScene, file_scene, scan_scene_or_note
 from dofsplat.constants import DEFAULT_LOD_BIAS
 from dofsplat.gl.renderer import Renderer
@@ -150,7 +150,7 @@ def measure_scene(renderer: Renderer, bench: BenchScene,
     for p in points:
         p.update(image_errors(p.pop("image"), reference))
         log(f"  {bench.name:>18} {p['label']:>16}: {p['frame_ms']:9.1f} ms, "
-            f"{p['psnr_db']:5.1f} dB, SSIM {p['ssim']:.4f}, FLIP {p['flip']:.4f}")
+            f"{psnr_text(p['psnr_db'])}, SSIM {p['ssim']:.4f}, FLIP {p['flip']:.4f}")
     mark_pareto(points)
     camera, lens = bench.scene.camera, bench.scene.lens
     return {"name": bench.name, "description": bench.description,
@@ -281,11 +281,12 @@ def report(result: dict[str, Any]) -> str:
         lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}, "
                      f"aperture {s['aperture_radius']:.4g}, reference "
                      f"{s['reference_ms'] / 1e3:.0f} s")
-        lines.append(f"{'setting':>16} | {'ms':>9} | {'PSNR dB':>7} | {'SSIM':>6} | "
+        lines.append(f"{'setting':>16} | {'ms':>9} | {'PSNR dB':>9} | {'SSIM':>6} | "
                      f"{'FLIP':>6} | Pareto")
         for p in s["points"]:
             mark = "*" if p["from_warmup"] else " "
-            lines.append(f"{p['label']:>16} | {p['frame_ms']:8.1f}{mark} | {p['psnr_db']:7.2f} | "
+            lines.append(f"{p['label']:>16} | {p['frame_ms']:8.1f}{mark} | "
+                         f"{psnr_text(p['psnr_db'], 2, unit=''):>9} | "
                          f"{p['ssim']:6.4f} | {p['flip']:6.4f} | {'yes' if p['pareto'] else ''}")
         fast = s["fast"]
         lines.append(f"{fast['label']}: {fast['frame_ms']:.1f} ms; "
@@ -296,6 +297,11 @@ def report(result: dict[str, Any]) -> str:
 
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
+    """The chart of :func:`trade_figure`, written to ``path``."""
+    return save_figure(trade_figure(result), path)
+
+
+def trade_figure(result: dict[str, Any]) -> Any:
     """Per scene (columns): PSNR and FLIP (rows) against frame time, one point per setting;
     the accum series joined by a line, the Pareto front dashed, the fast method's match noted."""
     plt = pyplot()
@@ -334,7 +340,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
             ax.set_title(f"{s['name']} ({s['surfels'] / 1e3:.0f}k surfels)\n"
                          f"{fast['label']}: {fast['frame_ms']:.0f} ms; "
                          f"{describe_match(fast, metric)}", fontsize=8)
-            ax.set_xscale("log")
+            time_axis(ax, [p["frame_ms"] for p in s["points"]])
             ax.set_xlabel("median frame time (ms)")
             ax.set_ylabel(label)
             ax.grid(True, which="both", alpha=0.3)
@@ -343,7 +349,27 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     first = scenes[0] if scenes else {"width": 0, "height": 0}
     fig.suptitle(f"dofsplat bench trade ({result['mode']}), {first['width']}x{first['height']}, "
                  f"on {result['machine']['gl_renderer']}", fontsize=10)
-    return save_figure(fig, path)
+    fig.tight_layout()
+    return fig
+
+
+#: Frame-time axes spanning at most this many decades get 1-2-5 ticks, wider ones decades.
+TICKS_125_DECADES = 2.5
+
+
+def time_axis(ax: Any, times_ms: list[float]) -> None:
+    """A log axis of frame times whose labels do not overlap: plain numbers at 1, 2, 5 times
+    a power of ten (only the powers over a wide range), slanted; minor ticks unlabelled
+    (matplotlib labels them, "2x10^2 3x10^2 ...", on axes spanning about a decade)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.set_xscale("log")
+    decades = math.log10(max(times_ms) / min(times_ms)) if min(times_ms) > 0 else math.inf
+    subs = (1.0, 2.0, 5.0) if decades <= TICKS_125_DECADES else (1.0,)
+    ax.xaxis.set_major_locator(LogLocator(subs=subs))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.tick_params(axis="x", labelrotation=30, labelsize=8)
 
 
 def main(*, quick: bool, out: Path, scan: Path | None) -> dict[str, Any]:

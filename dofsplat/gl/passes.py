@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from dofsplat import progress
 from dofsplat.constants import DISC_PROFILE_UNIT, EMPTY_DEPTH, MAX_LAYERS
 from dofsplat.disc_profile import disc_profile_table
 from dofsplat.frame import Frame
@@ -77,6 +78,26 @@ def material_uniforms(model: Model) -> dict[str, object]:
 MAX_BUFFER_BYTES = 2**31 - 1
 
 
+#: Uploads write this many bytes per call (progress for large ones; no extra host copy).
+UPLOAD_STEP_BYTES = 64 * 1024**2
+
+
+def _upload(ctx: moderngl.Context, parts: list[np.ndarray]) -> list[moderngl.Buffer]:
+    """One buffer per array, filled step by step from the array itself, not from a bytes copy
+    of it (600 MB at 10^7 records), with a progress bar in bytes."""
+    buffers = []
+    with progress.bar(sum(p.nbytes for p in parts), "upload", unit="B", unit_scale=True) as done:
+        for part in parts:
+            buffer = ctx.buffer(reserve=part.nbytes)
+            rows = max(1, UPLOAD_STEP_BYTES // part.dtype.itemsize)
+            for start in range(0, len(part), rows):
+                piece = part[start:start + rows]
+                buffer.write(piece, offset=start * part.dtype.itemsize)
+                done.update(piece.nbytes)
+            buffers.append(buffer)
+    return buffers
+
+
 class SplatGeometry:
     """The scene's splat records (every LOD level), resident on the GPU in chunks of at most
     ``max_buffer_bytes`` each, and per chunk the index buffer of the records a view draws
@@ -97,8 +118,7 @@ class SplatGeometry:
             self.record_bounds = [0, 0]
         chunks = list(itertools.pairwise(self.record_bounds))
         data = records if self.count else np.zeros(1, records.dtype)
-        # Buffers are filled from the array itself, not from a bytes copy of it (600 MB at 10^7).
-        self.buffers = [ctx.buffer(data[lo:max(hi, lo + 1)]) for lo, hi in chunks]
+        self.buffers = _upload(ctx, [data[lo:max(hi, lo + 1)] for lo, hi in chunks])
         self.index_buffers = [ctx.buffer(reserve=4 * max(hi - lo, 1)) for lo, hi in chunks]
         self.index_bounds = [0] * len(self.record_bounds)
         self._arrays: dict[tuple[int, int, bool], moderngl.VertexArray] = {}

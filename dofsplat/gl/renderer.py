@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from dofsplat import progress
 from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.frame import Frame
 from dofsplat.gl.context import create_headless_context, gl_renderer
@@ -215,10 +216,12 @@ class Renderer:
             return np.flipud(read_texture(tex)).copy(), layers
         total = np.zeros((frames[0].height, frames[0].width, 4), np.float64)
         layers = 0
-        for frame in frames:
-            tex, used = self._render_view(scene, frame)
-            total += read_texture(tex)
-            layers = max(layers, used)
+        with progress.bar(len(frames), "accum lens samples", unit="view") as views:
+            for frame in frames:
+                tex, used = self._render_view(scene, frame)
+                total += read_texture(tex)
+                layers = max(layers, used)
+                views.update()
         return np.flipud(total / len(frames)).astype(np.float32), layers
 
     def _stats(self, scene: Scene, method: str, frames: list[Frame], frame_ms: float,

@@ -36,6 +36,9 @@ def convert(source: str | Path, output: str | Path, *, samples: int | None = Non
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    from dofsplat import progress
+
+    progress.set_quiet(args.quiet)
     summary = convert(args.input, args.output, samples=args.samples, sampling=args.sampling,
                       seed=args.seed, binary=not args.ascii)
     kind = {"mesh": "mesh", "points": "point cloud", "surfels": "surfel PLY"}[summary["kind"]]
@@ -61,6 +64,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                         help="meshes: even area-uniform samples (default) or one per vertex")
     parser.add_argument("--seed", type=_natural, default=0, help="meshes: sampling seed (>= 0)")
     parser.add_argument("--ascii", action="store_true", help="write ASCII PLY (default binary)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars (shown on a terminal for work over 2 s)")
     parser.set_defaults(run=cmd_convert)
 
 

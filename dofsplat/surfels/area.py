@@ -12,6 +12,7 @@ surfel centres, over a neighbour list built once: O(N k) per iteration.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from dofsplat import progress
 from dofsplat.constants import KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS, SIGMA_PER_RADIUS
 
 #: Neighbours j count towards S_k only when n_j . n_k exceeds this: the other side of a thin
@@ -183,17 +184,21 @@ def area_weights(
     n = len(position)
     if n == 0:
         return np.zeros(0, np.float32)
-    idx, w = _neighbour_kernels(position, normal, radius, k, neighbours)
+    with progress.bar(iterations + 2, f"area weights of {n} surfels", unit="step") as steps:
+        idx, w = _neighbour_kernels(position, normal, radius, k, neighbours)
+        steps.update()
 
-    def centre_sums(a: np.ndarray) -> np.ndarray:
-        return _row_sums(w, idx, a)
+        def centre_sums(a: np.ndarray) -> np.ndarray:
+            sums = _row_sums(w, idx, a)
+            steps.update()
+            return sums
 
-    s = centre_sums(np.ones(n))
-    live = s > 0
-    area = np.where(live, 1.0 / np.where(live, s, 1.0), 0.0)
-    for _ in range(iterations):
-        s = centre_sums(area)
-        area = np.where(live, area * np.where(live, s, 1.0) ** -DAMPING, 0.0)
+        s = centre_sums(np.ones(n))
+        live = s > 0
+        area = np.where(live, 1.0 / np.where(live, s, 1.0), 0.0)
+        for _ in range(iterations):
+            s = centre_sums(area)
+            area = np.where(live, area * np.where(live, s, 1.0) ** -DAMPING, 0.0)
     return _repair(area, radius).astype(np.float32)
 
 

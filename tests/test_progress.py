@@ -1,0 +1,103 @@
+"""Progress bars: on a terminal for work longer than the delay, never when quiet or piped."""
+
+import fcntl
+import io
+import os
+import pty
+import struct
+import subprocess
+import sys
+import termios
+
+import pytest
+
+from dofsplat import progress
+
+
+class FakeTerminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.fixture
+def bars_on(monkeypatch):
+    """Bars on, no delay (every bar shows at once)."""
+    monkeypatch.setattr(progress, "_state", {"quiet": False})
+    monkeypatch.setattr(progress, "DELAY_S", 0.0)
+
+
+def _stderr_of_work(stderr: io.StringIO) -> str:
+    """What a bar of three steps writes to ``stderr`` (set here: pytest's capture resets
+    sys.stderr between a fixture and its test)."""
+    saved, sys.stderr = sys.stderr, stderr
+    try:
+        with progress.bar(3, "some work", unit="step") as bar:
+            for _ in range(3):
+                bar.update()
+    finally:
+        sys.stderr = saved
+    return stderr.getvalue()
+
+
+def test_a_bar_shows_on_a_terminal(bars_on):
+    out = _stderr_of_work(FakeTerminal())
+    assert "some work" in out and "/3" in out
+
+
+def test_quiet_turns_the_bars_off(bars_on):
+    progress.set_quiet()
+    assert _stderr_of_work(FakeTerminal()) == ""
+    progress.set_quiet(False)
+    with progress.quiet():
+        assert _stderr_of_work(FakeTerminal()) == ""
+    assert "some work" in _stderr_of_work(FakeTerminal())  # quiet() restores what was before
+
+
+def test_no_bar_when_stderr_is_not_a_terminal(bars_on):
+    assert _stderr_of_work(io.StringIO()) == ""
+
+
+def test_short_work_shows_no_bar(bars_on, monkeypatch):
+    monkeypatch.setattr(progress, "DELAY_S", 60.0)
+    assert _stderr_of_work(FakeTerminal()) == ""
+
+
+#: The CLI with the delay at 0, so that a tiny render shows its bars.
+CLI_WITHOUT_DELAY = ("import sys; from dofsplat import progress; progress.DELAY_S = 0.0; "
+                     "from dofsplat.cli import main; sys.exit(main(sys.argv[1:]))")
+ACCUM = ["render", "--method", "accum", "--samples", "4", "--width", "32", "--height", "24"]
+
+
+def _render_on_a_terminal(args: list[str], tmp_path, code: str = CLI_WITHOUT_DELAY) -> str:
+    """stderr of the CLI run with a pseudo-terminal (100 columns) as its stderr."""
+    parent, child = pty.openpty()
+    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen([sys.executable, "-c", code, *args, "-o", str(tmp_path / "a.png")],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=child)
+    os.close(child)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(parent, 4096)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(parent)
+    assert proc.wait(timeout=120) == 0, b"".join(chunks)
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_render_shows_the_accum_bar_on_a_terminal_unless_quiet(tmp_path):
+    assert "accum lens samples" in _render_on_a_terminal(ACCUM, tmp_path)
+    assert "accum lens samples" not in _render_on_a_terminal([*ACCUM, "--quiet"], tmp_path)
+
+
+def test_render_shows_no_bar_for_short_work_or_when_piped(tmp_path):
+    default_delay = "import sys; from dofsplat.cli import main; sys.exit(main(sys.argv[1:]))"
+    assert "accum lens samples" not in _render_on_a_terminal(ACCUM, tmp_path, default_delay)
+    piped = subprocess.run([sys.executable, "-c", CLI_WITHOUT_DELAY, *ACCUM, "-o",
+                            str(tmp_path / "b.png")], capture_output=True, text=True,
+                           timeout=120)
+    assert piped.returncode == 0 and piped.stderr == ""
