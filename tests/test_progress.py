@@ -9,6 +9,7 @@ import subprocess
 import sys
 import termios
 
+import numpy as np
 import pytest
 
 from dofsplat import progress
@@ -68,11 +69,11 @@ CLI_WITHOUT_DELAY = ("import sys; from dofsplat import progress; progress.DELAY_
 ACCUM = ["render", "--method", "accum", "--samples", "4", "--width", "32", "--height", "24"]
 
 
-def _render_on_a_terminal(args: list[str], tmp_path, code: str = CLI_WITHOUT_DELAY) -> str:
+def _on_a_terminal(args: list[str], code: str = CLI_WITHOUT_DELAY) -> str:
     """stderr of the CLI run with a pseudo-terminal (100 columns) as its stderr."""
     parent, child = pty.openpty()
     fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    proc = subprocess.Popen([sys.executable, "-c", code, *args, "-o", str(tmp_path / "a.png")],
+    proc = subprocess.Popen([sys.executable, "-c", code, *args],
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=child)
     os.close(child)
     chunks = []
@@ -90,14 +91,50 @@ def _render_on_a_terminal(args: list[str], tmp_path, code: str = CLI_WITHOUT_DEL
 
 
 def test_render_shows_the_accum_bar_on_a_terminal_unless_quiet(tmp_path):
-    assert "accum lens samples" in _render_on_a_terminal(ACCUM, tmp_path)
-    assert "accum lens samples" not in _render_on_a_terminal([*ACCUM, "--quiet"], tmp_path)
+    out = ["-o", str(tmp_path / "a.png")]
+    assert "accum lens samples" in _on_a_terminal([*ACCUM, *out])
+    assert "accum lens samples" not in _on_a_terminal([*ACCUM, *out, "--quiet"])
 
 
 def test_render_shows_no_bar_for_short_work_or_when_piped(tmp_path):
     default_delay = "import sys; from dofsplat.cli import main; sys.exit(main(sys.argv[1:]))"
-    assert "accum lens samples" not in _render_on_a_terminal(ACCUM, tmp_path, default_delay)
+    assert "accum lens samples" not in _on_a_terminal([*ACCUM, "-o", str(tmp_path / "a.png")],
+                                                      default_delay)
     piped = subprocess.run([sys.executable, "-c", CLI_WITHOUT_DELAY, *ACCUM, "-o",
                             str(tmp_path / "b.png")], capture_output=True, text=True,
                            timeout=120)
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_convert_shows_the_area_weights_bar_unless_quiet(tmp_path):
+    points = np.random.default_rng(0).uniform(size=(400, 3)) * [1.0, 1.0, 0.01]
+    source = tmp_path / "points.ply"
+    source.write_text("ply\nformat ascii 1.0\nelement vertex 400\nproperty float x\n"
+                      "property float y\nproperty float z\nend_header\n"
+                      + "".join(f"{x} {y} {z}\n" for x, y, z in points))
+    convert = ["convert", str(source), "-o", str(tmp_path / "surfels.ply")]
+    assert "area weights of 400 surfels" in _on_a_terminal(convert)
+    assert _on_a_terminal([*convert, "--quiet"]) == ""
+
+
+BATCH = """
+scene = "scene.toml"
+frames = 2
+output = "out/f_#.png"
+[settings]
+width = 32
+height = 24
+method = "accum"
+samples = 4
+"""
+
+
+def test_batch_shows_its_bar_of_frames_only_and_nothing_when_quiet(tmp_path):
+    (tmp_path / "scene.toml").write_text(
+        "[lens]\naperture_radius = 0.05\nfocus_distance = 2.0\n[[model]]\nshape = 'sphere'\n"
+        "spacing = 0.05\ntranslate = [0.0, 0.0, -2.0]\n")
+    (tmp_path / "spec.toml").write_text(BATCH)
+    shown = _on_a_terminal(["batch", str(tmp_path / "spec.toml")])
+    assert "2/2" in shown and "frame" in shown
+    assert "accum lens samples" not in shown and "area weights" not in shown
+    assert _on_a_terminal(["batch", str(tmp_path / "spec.toml"), "--force", "--quiet"]) == ""

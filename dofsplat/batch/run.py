@@ -32,7 +32,6 @@ from typing import Any
 
 import numpy as np
 
-from dofsplat import progress
 from dofsplat.batch.spec import (
     BatchSpec,
     apply_frame,
@@ -45,6 +44,8 @@ from dofsplat.batch.spec import (
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
+from dofsplat.progress import quiet as no_progress_bars
+from dofsplat.progress import set_quiet as set_progress_quiet
 from dofsplat.scene import Scene
 
 #: How often (s) a worker checks that the process that started it is still there.
@@ -151,7 +152,7 @@ def _worker_init(parent_pid: int, spec: BatchSpec, lp_threads: int | None) -> No
     orphan must not go on rendering, or hang on a queue nobody writes to."""
     if lp_threads and "LP_NUM_THREADS" not in os.environ:
         os.environ["LP_NUM_THREADS"] = str(lp_threads)
-    progress.set_quiet()  # the parent's bar counts the frames
+    set_progress_quiet()  # the parent's bar counts the frames
     _worker_state["spec"] = spec
 
     def watch() -> None:
@@ -292,7 +293,7 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
     write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
     try:
         if todo:
-            with progress.quiet():  # the frames' own bars would break the bar of frames
+            with no_progress_bars():  # the frames' own bars would break the bar of frames
                 (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
     finally:
         bar.close()
