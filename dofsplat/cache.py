@@ -79,10 +79,9 @@ def touch(path: Path) -> None:
         os.utime(path)
 
 
-def write_entry(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    """Write an entry atomically with ``write(file)``, then evict down to the limit. Keeps
-    nothing where the entry alone is over the limit or the folder cannot be written."""
-    limit = max_bytes()
+def write_entry(path: Path, write: Callable[[BinaryIO], None], limit: int) -> None:
+    """Write an entry atomically with ``write(file)``, then evict down to ``limit`` bytes.
+    Keeps nothing where the entry alone is over the limit or the folder cannot be written."""
     if limit == 0:
         return
     try:

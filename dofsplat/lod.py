@@ -231,6 +231,7 @@ def load_or_build(surfels: Surfels, use_cache: bool = True) -> Hierarchy:
     """The hierarchy of ``surfels`` from the cache (:mod:`dofsplat.cache`: bounded, least
     recently used entries evicted), or built and cached."""
     path = cache_path(surfels)
+    limit = cache.max_bytes() if use_cache else 0  # a bad limit fails before the build
     if use_cache and path.is_file():
         try:
             with np.load(path, allow_pickle=False) as data:
@@ -242,5 +243,5 @@ def load_or_build(surfels: Surfels, use_cache: bool = True) -> Hierarchy:
     h = build_hierarchy(surfels)
     if use_cache:
         cache.write_entry(path, lambda f: np.savez(
-            f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__}))
+            f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__}), limit)
     return h

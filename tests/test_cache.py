@@ -21,7 +21,7 @@ def folder(tmp_path, monkeypatch):
 
 def _write(name: str, size: int, used: float) -> None:
     path = cache.entries_dir() / f"{name}.npz"
-    cache.write_entry(path, lambda f: f.write(b"x" * size))
+    cache.write_entry(path, lambda f: f.write(b"x" * size), cache.max_bytes())
     os.utime(path, (used, used))
 
 
@@ -38,10 +38,13 @@ def test_max_bytes_reads_the_environment(monkeypatch, text, expected):
     assert cache.max_bytes() == expected
 
 
-def test_a_bad_limit_is_a_one_line_error(monkeypatch):
+def test_a_bad_limit_is_a_one_line_error_before_the_build(folder, monkeypatch):
     monkeypatch.setenv("DOFSPLAT_CACHE_MAX_BYTES", "lots")
     with pytest.raises(DofsplatError, match="DOFSPLAT_CACHE_MAX_BYTES"):
         cache.max_bytes()
+    monkeypatch.setattr(lod, "build_hierarchy", lambda s: pytest.fail("built"))
+    with pytest.raises(DofsplatError, match="DOFSPLAT_CACHE_MAX_BYTES"):
+        lod.load_or_build(plane(size=(0.5, 0.5), spacing=0.05))
 
 
 def test_writes_evict_the_least_recently_used_entries(folder, monkeypatch):
@@ -57,7 +60,7 @@ def test_writes_evict_the_least_recently_used_entries(folder, monkeypatch):
 def test_an_entry_larger_than_the_limit_is_not_kept(folder, monkeypatch):
     monkeypatch.setenv("DOFSPLAT_CACHE_MAX_BYTES", "50")
     _write("small", 40, used=1000.0)
-    cache.write_entry(folder / "big.npz", lambda f: f.write(b"x" * 100))
+    cache.write_entry(folder / "big.npz", lambda f: f.write(b"x" * 100), 50)
     assert [e.path.stem for e in cache.entries()] == ["small"]
 
 
@@ -73,7 +76,7 @@ def test_a_failed_write_leaves_nothing(folder):
         raise RuntimeError("disk on fire")
 
     with pytest.raises(RuntimeError):
-        cache.write_entry(folder / "e.npz", broken)
+        cache.write_entry(folder / "e.npz", broken, 1000)
     assert list(folder.iterdir()) == []
 
 
