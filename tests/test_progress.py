@@ -97,9 +97,10 @@ def test_render_shows_the_accum_bar_on_a_terminal_unless_quiet(tmp_path):
 
 
 def test_render_shows_no_bar_for_short_work_or_when_piped(tmp_path):
-    default_delay = "import sys; from dofsplat.cli import main; sys.exit(main(sys.argv[1:]))"
+    # A delay longer than the work (the default, 2 s, would depend on the machine's load).
+    long_delay = CLI_WITHOUT_DELAY.replace("DELAY_S = 0.0", "DELAY_S = 600.0")
     assert "accum lens samples" not in _on_a_terminal([*ACCUM, "-o", str(tmp_path / "a.png")],
-                                                      default_delay)
+                                                      long_delay)
     piped = subprocess.run([sys.executable, "-c", CLI_WITHOUT_DELAY, *ACCUM, "-o",
                             str(tmp_path / "b.png")], capture_output=True, text=True,
                            timeout=120)
