@@ -101,9 +101,11 @@ def check_render_outputs(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    from dofsplat import progress
     from dofsplat.gl.renderer import Renderer
     from dofsplat.image_io import write_image
 
+    progress.set_quiet(args.quiet)
     check_render_outputs(args)
     if args.repeat is not None and args.repeat < 1:
         raise DofsplatError(f"--repeat must be >= 1 (got {args.repeat})")
@@ -137,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="time N frames after one warm-up (frame_ms = their median; "
                              "default: one frame, timed cold)")
     render.add_argument("--stats", help="write frame statistics to this JSON file")
+    render.add_argument("--quiet", action="store_true",
+                        help="no progress bars (shown on a terminal for work over 2 s)")
     render.set_defaults(run=cmd_render)
 
     view = commands.add_parser(
@@ -156,11 +160,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from dofsplat.batch import register as register_batch  # argparse only: no tqdm, no GL
     from dofsplat.bench import register as register_benchmarks  # argparse only: no matplotlib
+    from dofsplat.cache import register as register_cache
     from dofsplat.io.convert import register as register_convert  # argparse only: no trimesh
 
     register_convert(commands)
     register_batch(commands)
     register_benchmarks(commands)
+    register_cache(commands)
     for command in commands.choices.values():  # --debug after the command too
         command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                              help="show tracebacks on errors")

@@ -15,12 +15,12 @@ surfel is covered exactly once; the kernel then adds only the rest of the DOF va
 """
 
 import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.frame import Frame
 from dofsplat.surfels import Surfels, tangent_frame
@@ -128,21 +128,24 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
                  aalpha=area * levels[0]["alpha"], asigma2=area * sigma2)
         del app, rel, normal, sigma2
         count = n
-        for _ in range(MAX_LEVELS):
-            cell = cell >> 1
-            # first: one member of each new node, whose (coarser) cell and direction it keeps.
-            keys, first, parent = np.unique(_cell_keys(cell, direction), return_index=True,
-                                            return_inverse=True)
-            groups = len(keys)
-            if groups > MIN_REDUCTION * count:
-                break
-            parents.append(parent)
-            m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
-            cell, direction = cell[first], direction[first]
-            levels.append(_node_level(m, centre))
-            count = groups
-            if groups <= ROOT_NODES:
-                break
+        with progress.bar(None, f"LOD levels of {n} surfels", unit="level") as built:
+            for _ in range(MAX_LEVELS):
+                cell = cell >> 1
+                # first: one member of each new node, whose (coarser) cell and direction it
+                # keeps.
+                keys, first, parent = np.unique(_cell_keys(cell, direction), return_index=True,
+                                                return_inverse=True)
+                groups = len(keys)
+                if groups > MIN_REDUCTION * count:
+                    break
+                parents.append(parent)
+                m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
+                cell, direction = cell[first], direction[first]
+                levels.append(_node_level(m, centre))
+                built.update()
+                count = groups
+                if groups <= ROOT_NODES:
+                    break
 
     offsets = np.cumsum([0] + [len(lv["area"]) for lv in levels])
     parent_all = np.full(offsets[-1], -1, np.int64)
@@ -210,14 +213,6 @@ def node_levels(h: Hierarchy, index: np.ndarray) -> np.ndarray:
 
 
 # --- cache -----------------------------------------------------------------------------------
-def cache_dir() -> Path:
-    """$DOFSPLAT_CACHE_DIR, else $XDG_CACHE_HOME/dofsplat, else ~/.cache/dofsplat."""
-    if os.environ.get("DOFSPLAT_CACHE_DIR"):
-        return Path(os.environ["DOFSPLAT_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "dofsplat"
-
-
 def content_key(surfels: Surfels) -> str:
     digest = hashlib.blake2b(digest_size=16)
     digest.update(f"lod-v{CACHE_VERSION}-{ROOT_NODES}-{MIN_REDUCTION}".encode())
@@ -227,28 +222,26 @@ def content_key(surfels: Surfels) -> str:
     return digest.hexdigest()
 
 
+def cache_path(surfels: Surfels) -> Path:
+    """The cache entry of the hierarchy of ``surfels``."""
+    return cache.entries_dir() / f"{content_key(surfels)}{cache.ENTRY_SUFFIX}"
+
+
 def load_or_build(surfels: Surfels, use_cache: bool = True) -> Hierarchy:
-    """The hierarchy of ``surfels`` from the cache, or built (and cached when that is possible:
-    a read-only or missing cache folder only costs the rebuild)."""
-    path = cache_dir() / "lod" / f"{content_key(surfels)}.npz"
+    """The hierarchy of ``surfels`` from the cache (:mod:`dofsplat.cache`: bounded, least
+    recently used entries evicted), or built and cached."""
+    path = cache_path(surfels)
+    limit = cache.max_bytes() if use_cache else 0  # a bad limit fails before the build
     if use_cache and path.is_file():
         try:
             with np.load(path, allow_pickle=False) as data:
-                return Hierarchy(**{k: data[k] for k in Hierarchy.__dataclass_fields__})
+                h = Hierarchy(**{k: data[k] for k in Hierarchy.__dataclass_fields__})
+            cache.touch(path)
+            return h
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache entry is rebuilt below
     h = build_hierarchy(surfels)
     if use_cache:
-        _save_atomic(path, h)
+        cache.write_entry(path, lambda f: np.savez(
+            f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__}), limit)
     return h
-
-
-def _save_atomic(path: Path, h: Hierarchy) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as f:
-            np.savez(f, **{k: getattr(h, k) for k in Hierarchy.__dataclass_fields__})
-        os.replace(tmp, path)
-    except OSError:
-        pass

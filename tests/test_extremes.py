@@ -201,8 +201,9 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     sphere all but vanishes: mean coverage inside it 0.995 -> 0.04. Pinhole, the second layer is
     unbounded (dofsplat.pipeline.unbounded_last_layer) and takes every fragment the sliver left:
     the sphere stays covered, 1.00 -> 0.93 (0.99 while the kernels' whole 3-sigma tails bounded
-    the layer; LAYER_BOUND_SIGMA = 2 makes the slivers thinner still). With render.layers = 1 the single layer is bounded
-    by the discs and thresholded at OPAQUE_COVERAGE: holes where a sliver stays under it
+    the layer; LAYER_BOUND_SIGMA = 2 makes the slivers thinner still). With render.layers = 1
+    the single layer is bounded by the discs and thresholded at OPAQUE_COVERAGE: holes where a
+    sliver stays under it
     (1.00 -> 0.77). Finite throughout, and the GPU agrees with the reference (the layer bounds
     are float32, see visibility.frag)."""
     scene = dataclasses.replace(make_scene(SPHERE), lens=Lens(**lens))

@@ -45,6 +45,8 @@ from dofsplat.batch.spec import (
 from dofsplat.errors import DofsplatError
 from dofsplat.jsonfile import write_json_atomic
 from dofsplat.output_paths import check_folder_takes_files, check_writable
+from dofsplat.progress import quiet as no_progress_bars
+from dofsplat.progress import set_quiet as set_progress_quiet
 from dofsplat.scene import Scene
 
 #: How often (s) a worker checks that the process that started it is still there.
@@ -151,6 +153,7 @@ def _worker_init(parent_pid: int, spec: BatchSpec, lp_threads: int | None) -> No
     orphan must not go on rendering, or hang on a queue nobody writes to."""
     if lp_threads and "LP_NUM_THREADS" not in os.environ:
         os.environ["LP_NUM_THREADS"] = str(lp_threads)
+    set_progress_quiet()  # the parent's bar counts the frames
     _worker_state["spec"] = spec
 
     def watch() -> None:
@@ -307,7 +310,8 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
     write_json_atomic(spec.manifest, _manifest(spec, entries, failed))
     try:
         if todo:
-            (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
+            with no_progress_bars():  # the frames' own bars would break the bar of frames
+                (executor or run_local)(spec, todo, min(jobs, len(todo)), finished)
     finally:
         bar.close()
     summary = {"rendered": len(todo) - len(failed), "skipped": spec.frames - len(todo),

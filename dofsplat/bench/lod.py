@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from dofsplat import lod
+from dofsplat import cache, lod
 from dofsplat.bench.common import (
     FrameTiming,
     aperture_for_coc,
@@ -44,13 +44,12 @@ from dofsplat.bench.common import (
     time_frames,
     timed,
 )
-from dofsplat.bench.metrics import psnr
+from dofsplat.bench.metrics import IDENTICAL_DB, psnr, psnr_text
 from dofsplat.bench.scenes import (
-    DEFAULT_SCAN,
     BenchScene,
     default_scene,
     dense_scene,
-    scan_scene,
+    scan_scene_or_note,
 )
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
@@ -63,9 +62,6 @@ QUICK_COC_PX = (0.0, 4.0, 32.0)
 SUMMARY_COC_PX = 32.0
 #: Surfel count of the dense scene (b).
 DENSE_SURFELS = 1_000_000
-
-#: PSNRs at or above this are identical images (``common.psnr`` caps them at 200 dB).
-IDENTICAL_DB = 100.0
 
 #: No-LOD cost model, only used to skip points predicted to be too slow: the fragments of a
 #: splat grow with its footprint variance, ~ (1 + (R / 8 px)^2), and a blurred view peels
@@ -89,17 +85,17 @@ class LodBenchConfig:
     psnr_frame_cap_s: float  # ... or, on the PSNR scene (its image is needed), than this
     accum_samples: int  # lens samples of the reference on the PSNR scene; 0: no PSNR
     dense_surfels: int | None  # surfels of scene (b); None: leave it out
-    scan: Path | None  # vertex PLY of scene (c); None: leave it out
+    scan: Path | None  # vertex PLY of scene (c); None: no shared folder found
     lod_bias: float | None = None  # None: the scene's (the default, DEFAULT_LOD_BIAS)
 
     @classmethod
-    def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+    def quick(cls, scan: Path | None) -> "LodBenchConfig":
         return cls("quick", QUICK_COC_PX, 96, 72, repeats=2, point_budget_s=2.0,
                    frame_cap_s=6.0, psnr_frame_cap_s=6.0, accum_samples=64,
                    dense_surfels=DENSE_SURFELS, scan=scan)
 
     @classmethod
-    def full(cls, scan: Path | None = DEFAULT_SCAN) -> "LodBenchConfig":
+    def full(cls, scan: Path | None) -> "LodBenchConfig":
         return cls("full", FULL_COC_PX, 160, 120, repeats=3, point_budget_s=6.0,
                    frame_cap_s=120.0, psnr_frame_cap_s=240.0, accum_samples=256,
                    dense_surfels=DENSE_SURFELS, scan=scan)
@@ -165,7 +161,7 @@ def hierarchy_times(scene: Scene) -> dict[str, Any]:
     build_ms = reload_ms = 0.0
     nodes, hits = 0, True
     for model in scene.models:
-        path = lod.cache_dir() / "lod" / f"{lod.content_key(model.surfels)}.npz"
+        path = lod.cache_path(model.surfels)
         if not path.is_file():
             lod.load_or_build(model.surfels)  # warm it (a no-op where the cache is read-only)
         hits &= path.is_file()
@@ -175,7 +171,7 @@ def hierarchy_times(scene: Scene) -> dict[str, Any]:
         _, ms = timed(lambda m=model: lod.load_or_build(m.surfels))
         reload_ms += ms
     return {"surfels": scene.surfel_count, "nodes": nodes, "build_hierarchy_ms": build_ms,
-            "load_or_build_warm_ms": reload_ms, "cache_hit": hits, "cache_dir": lod.cache_dir()}
+            "load_or_build_warm_ms": reload_ms, "cache_hit": hits, "cache_dir": cache.cache_dir()}
 
 
 def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
@@ -206,7 +202,7 @@ def measure_psnr(renderer: Renderer, bench: BenchScene, config: LodBenchConfig,
 
 
 def _db(value: float | None) -> str:
-    return "  n/a  " if value is None else f"{value:5.1f} dB"
+    return "n/a" if value is None else psnr_text(value)
 
 
 def _frame_ms(points: list[dict[str, Any]], coc: float) -> float | None:
@@ -274,11 +270,9 @@ def make_scenes(config: LodBenchConfig, notes: list[str]) -> list[BenchScene]:
     if config.dense_surfels is not None:
         scenes.append(dense_scene(config.dense_surfels, config.width, config.height,
                                   scenes[0].scene.surfel_count))
-    if config.scan is not None:
-        if config.scan.is_file():
-            scenes.append(scan_scene(config.scan, config.width, config.height))
-        else:
-            notes.append(f"scan scene skipped: {config.scan} not found")
+    scan = scan_scene_or_note(config.scan, config.width, config.height, notes)
+    if scan is not None:
+        scenes.append(scan)
     return scenes
 
 
@@ -433,6 +427,6 @@ def _count(n: int) -> str:
     return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e3 else str(n)
 
 
-def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
+def main(*, quick: bool, out: Path, scan: Path | None) -> dict[str, Any]:
     """The ``dofsplat bench lod`` command."""
     return run(LodBenchConfig.quick(scan) if quick else LodBenchConfig.full(scan), out)

@@ -36,8 +36,8 @@ from dofsplat.bench.common import (
     time_frames,
     timed,
 )
-from dofsplat.bench.metrics import image_errors, require_metrics
-from dofsplat.bench.scenes import DEFAULT_SCAN, BenchScene, file_scene, scan_scene
+from dofsplat.bench.metrics import image_errors, psnr_text, require_metrics
+from dofsplat.bench.scenes import BenchScene, file_scene, scan_scene_or_note
 from dofsplat.constants import DEFAULT_LOD_BIAS
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides
@@ -64,19 +64,19 @@ class TradeBenchConfig:
     lod_biases: tuple[float, ...]  # splat settings with LOD; one more without LOD
     repeats: int  # timed frames per point after the warm-up (fewer where the budget ends)
     point_budget_s: float
-    scan: Path | None
+    scan: Path | None  # vertex PLY of the scan scenes; None: no shared folder found
 
     def __post_init__(self) -> None:
         if DEFAULT_LOD_BIAS not in self.lod_biases:  # the fast method the summary is about
             raise ValueError(f"lod_biases must include the default, {DEFAULT_LOD_BIAS:g}")
 
     @classmethod
-    def quick(cls, scan: Path | None = DEFAULT_SCAN) -> "TradeBenchConfig":
+    def quick(cls, scan: Path | None) -> "TradeBenchConfig":
         return cls("quick", 96, 72, reference_samples=64, accum_samples=(4, 16),
                    lod_biases=(DEFAULT_LOD_BIAS,), repeats=1, point_budget_s=1.0, scan=scan)
 
     @classmethod
-    def full(cls, scan: Path | None = DEFAULT_SCAN) -> "TradeBenchConfig":
+    def full(cls, scan: Path | None) -> "TradeBenchConfig":
         return cls("full", 160, 120, reference_samples=1024,
                    accum_samples=(4, 8, 16, 32, 64, 128, 256),
                    lod_biases=(0.0625, DEFAULT_LOD_BIAS, 1.0, 4.0), repeats=5,
@@ -111,12 +111,10 @@ def make_scenes(config: TradeBenchConfig, notes: list[str]) -> list[BenchScene]:
     folder = DEFAULT_SCENE_PATH.parent
     scenes = [file_scene(folder / name, config.width, config.height) for name in SCENE_FILES]
     strong = [_with_coc(scenes[0], STRONG_COC_FRACTION, config.width, "default strong")]
-    if config.scan is not None and config.scan.is_file():
-        scan = scan_scene(config.scan, config.width, config.height)
+    scan = scan_scene_or_note(config.scan, config.width, config.height, notes)
+    if scan is not None:
         scenes.append(_with_coc(scan, SCAN_COC_FRACTION, config.width, scan.name))
         strong.append(_with_coc(scan, STRONG_COC_FRACTION, config.width, f"{scan.name} strong"))
-    elif config.scan is not None:
-        notes.append(f"scan scene skipped: {config.scan} not found")
     return scenes + strong
 
 
@@ -152,7 +150,7 @@ def measure_scene(renderer: Renderer, bench: BenchScene,
     for p in points:
         p.update(image_errors(p.pop("image"), reference))
         log(f"  {bench.name:>18} {p['label']:>16}: {p['frame_ms']:9.1f} ms, "
-            f"{p['psnr_db']:5.1f} dB, SSIM {p['ssim']:.4f}, FLIP {p['flip']:.4f}")
+            f"{psnr_text(p['psnr_db'])}, SSIM {p['ssim']:.4f}, FLIP {p['flip']:.4f}")
     mark_pareto(points)
     camera, lens = bench.scene.camera, bench.scene.lens
     return {"name": bench.name, "description": bench.description,
@@ -283,11 +281,12 @@ def report(result: dict[str, Any]) -> str:
         lines.append(f"\n{s['name']}: {s['surfels']} surfels, {s['width']}x{s['height']}, "
                      f"aperture {s['aperture_radius']:.4g}, reference "
                      f"{s['reference_ms'] / 1e3:.0f} s")
-        lines.append(f"{'setting':>16} | {'ms':>9} | {'PSNR dB':>7} | {'SSIM':>6} | "
+        lines.append(f"{'setting':>16} | {'ms':>9} | {'PSNR dB':>9} | {'SSIM':>6} | "
                      f"{'FLIP':>6} | Pareto")
         for p in s["points"]:
             mark = "*" if p["from_warmup"] else " "
-            lines.append(f"{p['label']:>16} | {p['frame_ms']:8.1f}{mark} | {p['psnr_db']:7.2f} | "
+            lines.append(f"{p['label']:>16} | {p['frame_ms']:8.1f}{mark} | "
+                         f"{psnr_text(p['psnr_db'], 2, unit=''):>9} | "
                          f"{p['ssim']:6.4f} | {p['flip']:6.4f} | {'yes' if p['pareto'] else ''}")
         fast = s["fast"]
         lines.append(f"{fast['label']}: {fast['frame_ms']:.1f} ms; "
@@ -298,6 +297,11 @@ def report(result: dict[str, Any]) -> str:
 
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
+    """The chart of :func:`trade_figure`, written to ``path``."""
+    return save_figure(trade_figure(result), path)
+
+
+def trade_figure(result: dict[str, Any]) -> Any:
     """Per scene (columns): PSNR and FLIP (rows) against frame time, one point per setting;
     the accum series joined by a line, the Pareto front dashed, the fast method's match noted."""
     plt = pyplot()
@@ -336,7 +340,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
             ax.set_title(f"{s['name']} ({s['surfels'] / 1e3:.0f}k surfels)\n"
                          f"{fast['label']}: {fast['frame_ms']:.0f} ms; "
                          f"{describe_match(fast, metric)}", fontsize=8)
-            ax.set_xscale("log")
+            time_axis(ax, [p["frame_ms"] for p in s["points"]])
             ax.set_xlabel("median frame time (ms)")
             ax.set_ylabel(label)
             ax.grid(True, which="both", alpha=0.3)
@@ -345,10 +349,30 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     first = scenes[0] if scenes else {"width": 0, "height": 0}
     fig.suptitle(f"dofsplat bench trade ({result['mode']}), {first['width']}x{first['height']}, "
                  f"on {result['machine']['gl_renderer']}", fontsize=10)
-    return save_figure(fig, path)
+    fig.tight_layout()
+    return fig
 
 
-def main(*, quick: bool, out: Path, scan: Path | None = DEFAULT_SCAN) -> dict[str, Any]:
+#: Frame-time axes spanning at most this many decades get 1-2-5 ticks, wider ones decades.
+TICKS_125_DECADES = 2.5
+
+
+def time_axis(ax: Any, times_ms: list[float]) -> None:
+    """A log axis of frame times whose labels do not overlap: plain numbers at 1, 2, 5 times
+    a power of ten (only the powers over a wide range), slanted; minor ticks unlabelled
+    (matplotlib labels them, "2x10^2 3x10^2 ...", on axes spanning about a decade)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.set_xscale("log")
+    decades = math.log10(max(times_ms) / min(times_ms)) if min(times_ms) > 0 else math.inf
+    subs = (1.0, 2.0, 5.0) if decades <= TICKS_125_DECADES else (1.0,)
+    ax.xaxis.set_major_locator(LogLocator(subs=subs))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.tick_params(axis="x", labelrotation=30, labelsize=8)
+
+
+def main(*, quick: bool, out: Path, scan: Path | None) -> dict[str, Any]:
     """The ``dofsplat bench trade`` command."""
     config = TradeBenchConfig.quick(scan) if quick else TradeBenchConfig.full(scan)
     return run(config, out)
