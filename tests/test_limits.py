@@ -59,8 +59,10 @@ def test_available_memory_is_read_from_meminfo(tmp_path, monkeypatch):
 
 def test_renderer_refuses_a_frame_that_does_not_fit(renderer, monkeypatch):
     monkeypatch.setattr(limits, "available_memory_bytes", lambda: 2**19)
-    scene = make_scene(CARD_OVER_WALL)  # 80x60, 2 layers: 168 bytes a pixel
-    with pytest.raises(DofsplatError, match=r"^image size 80x60 needs about 0\.8 MiB .* 0\.5 MiB"):
+    # 2 layers, 168 bytes a pixel; a size no other test uses, so that the shared renderer holds
+    # no targets of it (those would count as held already).
+    scene = apply_overrides(make_scene(CARD_OVER_WALL), width=81, height=61)
+    with pytest.raises(DofsplatError, match=r"^image size 81x61 needs about 0\.8 MiB .* 0\.5 MiB"):
         renderer.render(scene)
 
 

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from plyfile import PlyData, PlyElement
 
-from dofsplat.errors import DofsplatError
+from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.surfels import Surfels
 from dofsplat.surfels import ply as ply_module
 from dofsplat.surfels.estimate import estimate_radii
@@ -173,7 +173,12 @@ def test_empty_vertex_element_gives_empty_surfels(tmp_path: Path):
 @pytest.mark.parametrize("count", [1, 2])
 def test_one_or_two_points_load(tmp_path: Path, count: int):
     cols = {name: np.arange(count, dtype=np.float32) for name in ("x", "y", "z")}
-    s = read_surfel_ply(write_vertices(tmp_path / "t.ply", cols))
+    path = write_vertices(tmp_path / "t.ply", cols)
+    if count == 1:  # no spacing to measure: radius 1, said in a warning
+        with pytest.warns(DofsplatWarning, match="a single point"):
+            s = read_surfel_ply(path)
+    else:
+        s = read_surfel_ply(path)
     assert len(s) == count and np.all(s.radius > 0) and np.all(s.area > 0)
 
 
