@@ -66,6 +66,9 @@ def add_scene_overrides(parser: argparse.ArgumentParser,
                         help="level of detail driven by the blur (default: on)")
     parser.add_argument("--lod-bias", type=float,
                         help="LOD blur allowed, as a fraction of the blur variance (default 0.25)")
+    parser.add_argument("--lod-footprint-px", type=float,
+                        help="LOD also where a node's footprint is at most this many px "
+                             "(default 0.5; 0: the blur alone decides)")
     parser.add_argument("--depth-range-scale", type=float,
                         help="multiplies each splat's same-surface depth range (default 1)")
     parser.add_argument("--accumulation-precision", choices=ACCUMULATION_PRECISIONS,
@@ -75,7 +78,7 @@ def add_scene_overrides(parser: argparse.ArgumentParser,
 def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
     keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
             "samples", "layers", "prefilter_variance", "kernel", "lod", "lod_bias",
-            "depth_range_scale", "accumulation_precision")
+            "lod_footprint_px", "depth_range_scale", "accumulation_precision")
     return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
 
 

@@ -115,6 +115,11 @@ MERGE_COVERAGE_SLACK = 0.25
 #: view's blur variance (sigma_dof^2 + prefilter). 0.25 (LOD sigma <= half the DOF sigma) cost
 #: at most 1.7 dB in the prototype where the whole variance (1.0) cost 4-7 dB (DESIGN §3).
 DEFAULT_LOD_BIAS = 0.25
+#: ... or where its footprint (the long axis's sigma, px) is at most this, blurred or not: below a
+#: pixel the children's detail is gone in the prefilter and the pixel grid anyway. 0.5 px drew a
+#: sharp 256x192 view of the default layout at 2.1M surfels 1.9x faster (783k -> 518k splats)
+#: for 0.38 dB against the 4x4 supersampled image; 0.35 px: 0.04 dB, 1.1x; 0.7 px: 1.2 dB, 2.7x.
+DEFAULT_LOD_FOOTPRINT_PX = 0.5
 
 # --- Shading -------------------------------------------------------------------------------
 #: Lights a scene may have (uniform array size in splat.vert).

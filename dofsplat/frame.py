@@ -37,6 +37,7 @@ class Frame:
     light_vector: np.ndarray  # (L, 4): w = 1 point light position (local), w = 0 direction
     light_color: np.ndarray  # (L, 3) colour * intensity
     lod_bias: float | None = None  # None: draw level 0 (no LOD selection in this view)
+    lod_footprint_px: float = 0.0  # LOD also where a node's footprint sigma is this small (px)
     depth_range_scale: float = 1.0  # multiplies each splat's same-surface depth range
 
     @property
@@ -92,6 +93,7 @@ def make_frame(
         light_color=colors,
         # Lens-sample views (the ground truth) and the postfilter's pinhole view use level 0.
         lod_bias=scene.render.lod_bias if scene.render.lod and with_coc else None,
+        lod_footprint_px=scene.render.lod_footprint_px,
         depth_range_scale=scene.render.depth_range_scale,
     )
 

@@ -9,8 +9,9 @@ plane (elliptical axes). Relative to level 0 a node carries an isotropic "LOD bl
 (its largest tangent variance minus its children's level-0 variance).
 
 ``select_nodes`` picks per frame, top down, the coarsest node whose projected LOD blur fits in
-``lod_bias`` times the view's blur (the DOF variance plus the prefilter), so that every level-0
-surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
+``lod_bias`` times the view's blur (the DOF variance plus the prefilter), or whose footprint is
+at most ``lod_footprint_px`` (a sharp view of a scan denser than its pixels), so that every
+level-0 surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
 (``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels.
 """
 
@@ -182,8 +183,9 @@ def _node_level(m: dict, centre: np.ndarray) -> dict:
 def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float) -> np.ndarray:
     """Indices (into the hierarchy) of the top-down cut: per node, it is acceptable when its
     projected LOD blur (eta/z)^2 * lod_variance is at most lod_bias * (sigma_dof^2 +
-    prefilter); a node is selected when acceptable and no ancestor is. Level 0 is always
-    acceptable, so every surfel is covered by exactly one selected node."""
+    prefilter), or its projected footprint (eta/z) * (long axis sigma) at most
+    ``frame.lod_footprint_px``; a node is selected when acceptable and no ancestor is. Level 0
+    is always acceptable, so every surfel is covered by exactly one selected node."""
     m = frame.view_from_local
     coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
@@ -191,7 +193,11 @@ def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float
     coc = frame.coc_per_inverse_depth * np.abs(1.0 / z_safe - frame.inverse_focus)
     allowed = lod_bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
     acceptable = np.ones(len(h), bool)
-    acceptable[coarse] = ((frame.eta / z_safe) ** 2 * h.lod_variance[coarse] <= allowed) & (
+    px2_per_unit2 = (frame.eta / z_safe) ** 2
+    footprint2 = np.maximum(np.sum(h.axis_u[coarse] ** 2, axis=1),
+                            np.sum(h.axis_v[coarse] ** 2, axis=1))
+    acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
+                          | (px2_per_unit2 * footprint2 <= frame.lod_footprint_px ** 2)) & (
         z > frame.near
     )
     covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable

@@ -67,7 +67,9 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     z = -(h.position @ m[2, :3] + m[2, 3])
     coc = frame.coc_per_inverse_depth * np.abs(1 / z - frame.inverse_focus)
     allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
-    acceptable = (frame.eta / z) ** 2 * h.lod_variance <= allowed
+    footprint2 = np.maximum((h.axis_u ** 2).sum(1), (h.axis_v ** 2).sum(1))
+    acceptable = ((frame.eta / z) ** 2 * h.lod_variance <= allowed) | (
+        (frame.eta / z) ** 2 * footprint2 <= frame.lod_footprint_px ** 2)
     # The rule holds for every selected node ...
     assert np.all(acceptable[chosen])
     # ... no selected node has an acceptable ancestor, and every surfel is covered exactly once.
@@ -122,9 +124,26 @@ def test_lod_image_matches_level_0(renderer):
 
 def test_pinhole_uses_level_0_where_nothing_is_blurred(renderer, floor_scene):
     pinhole = dataclasses.replace(floor_scene, lens=Lens())
-    renderer.render(apply_overrides(pinhole, lod_bias=0.0))
+    renderer.render(apply_overrides(pinhole, lod_bias=0.0, lod_footprint_px=0.0))
     per_level = renderer.stats["splats_per_level"]
     assert per_level[0] > 0 and not any(per_level[1:])
+
+
+def test_sharp_view_coarsens_where_nodes_are_below_a_pixel(renderer, floor_scene):
+    """A pinhole view of the receding floor, whose far surfels are far below a pixel: nodes with
+    a footprint under lod_footprint_px are drawn in their children's place, with fewer splats
+    and an image as close to the 4x4 supersampled one as level 0's (within 0.5 dB)."""
+    pinhole = apply_overrides(dataclasses.replace(floor_scene, lens=Lens()), width=64, height=48)
+    sharp = renderer.render(pinhole)
+    drawn = renderer.stats["splats_per_level"]
+    level0 = renderer.render(apply_overrides(pinhole, lod_footprint_px=0.0))
+    drawn0 = renderer.stats["splats_per_level"]
+    fine = renderer.render(apply_overrides(pinhole, width=256, height=192, lod=False))
+    truth = fine.reshape(48, 4, 64, 4, 4).mean(axis=(1, 3))
+    print(f"splats {sum(drawn)} (per level {drawn}) vs level 0 {sum(drawn0)}; "
+          f"vs supersampled {psnr(sharp, truth):.2f} / {psnr(level0, truth):.2f} dB")
+    assert sum(drawn) < 0.85 * sum(drawn0) and any(drawn[1:])
+    assert psnr(sharp, truth) > psnr(level0, truth) - 0.5
 
 
 def test_cache_reuses_and_invalidates(tmp_path, monkeypatch):

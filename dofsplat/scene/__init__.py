@@ -5,7 +5,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dofsplat.constants import DEFAULT_ACCUM_SAMPLES, DEFAULT_LOD_BIAS, DEFAULT_PREFILTER_VARIANCE
+from dofsplat.constants import (
+    DEFAULT_ACCUM_SAMPLES,
+    DEFAULT_LOD_BIAS,
+    DEFAULT_LOD_FOOTPRINT_PX,
+    DEFAULT_PREFILTER_VARIANCE,
+)
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
 
@@ -39,6 +44,7 @@ class RenderSettings:
     #: One of dofsplat.constants.KERNELS: the lens's disc or a Gaussian of its variance.
     kernel: str = "disc"
     lod_bias: float = DEFAULT_LOD_BIAS  # LOD blur allowed, as a fraction of the view's variance
+    lod_footprint_px: float = DEFAULT_LOD_FOOTPRINT_PX  # LOD allowed where a node is this small
     #: Multiplies every splat's same-surface depth range (epsilon, DESIGN §3 and §6).
     depth_range_scale: float = 1.0
     #: One of ACCUMULATION_PRECISIONS; depth, opacity and range sums stay float32 regardless.

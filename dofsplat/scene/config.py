@@ -278,6 +278,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "lod": Key(_RENDER.lod, Boolean(), "level of detail driven by the blur"),
         "lod_bias": Key(_RENDER.lod_bias, _NONNEG,
                         "LOD blur allowed, as a fraction of the blur variance (0: level 0 only)"),
+        "lod_footprint_px": Key(_RENDER.lod_footprint_px, _NONNEG,
+                                "LOD also allowed where a node's footprint (sigma) is at most "
+                                "this many px, blurred or not (0: the blur alone decides)"),
         "depth_range_scale": Key(_RENDER.depth_range_scale, _POS,
                                  "multiplies each splat's same-surface depth range (epsilon): "
                                  "small splits a surface into layers, large merges surfaces"),
@@ -605,6 +608,7 @@ OVERRIDES: dict[str, tuple[str, str, str]] = {
     "shading": ("render", "render", "shading"),
     "lod": ("render", "render", "lod"),
     "lod_bias": ("render", "render", "lod_bias"),
+    "lod_footprint_px": ("render", "render", "lod_footprint_px"),
     "depth_range_scale": ("render", "render", "depth_range_scale"),
     "accumulation_precision": ("render", "render", "accumulation_precision"),
 }
