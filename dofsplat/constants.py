@@ -117,8 +117,8 @@ MERGE_COVERAGE_SLACK = 0.25
 DEFAULT_LOD_BIAS = 0.25
 #: ... or where its footprint (the long axis's sigma, px) is at most this, blurred or not: below a
 #: pixel the children's detail is gone in the prefilter and the pixel grid anyway. 0.5 px drew a
-#: sharp 256x192 view of the default layout at 2.1M surfels 1.9x faster (783k -> 518k splats)
-#: for 0.38 dB against the 4x4 supersampled image; 0.35 px: 0.04 dB, 1.1x; 0.7 px: 1.2 dB, 2.7x.
+#: sharp 256x192 view of the default layout at 2.1M surfels with 518k splats instead of 783k for
+#: 0.38 dB against the 4x4 supersampled image; 0.35 px: 730k, 0.04 dB; 0.7 px: 319k, 1.2 dB.
 DEFAULT_LOD_FOOTPRINT_PX = 0.5
 
 # --- Shading -------------------------------------------------------------------------------
