@@ -111,7 +111,8 @@ def test_three_surfaces_overlapping_in_depth(renderer):
                     spacing=0.015, scale=0.2)]
     scene = _scene(models, aperture=0.12, focus=1.6)
     truth, out = _renders(renderer, scene)
-    assert renderer.stats["layers"] >= 1
+    renderer.render(scene)  # the fast frame: where the cards overlap, each needs a layer
+    assert renderer.stats["layers"] >= 3
     mask = np.zeros((H, W), bool)
     mask[15:75, 15:105] = True
     db = _report("(d) three overlapping surfaces", truth, out, mask)

@@ -85,15 +85,27 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
 
 
 def test_residual_dof_variance_is_psd(floor_scene, floor_hierarchy):
+    """Gaussian kernel: a node's screen covariance is its un-blurred footprint plus the DOF
+    variance less its own LOD blur (never negative, never more than a level-0 surfel at its
+    depth gets)."""
     h = floor_hierarchy
-    frame = make_frame(floor_scene, np.zeros(3))
-    screen = splat_setup(hierarchy_splats(h, np.zeros(3)), frame)
-    v = screen.screen_covariance[screen.visible]
+    scene = apply_overrides(floor_scene, kernel="gaussian")
+    splats = hierarchy_splats(h, np.zeros(3))
+    frame = make_frame(scene, np.zeros(3))
+    screen = splat_setup(splats, frame)
+    sharp = splat_setup(splats, make_frame(scene, np.zeros(3), with_coc=False))
+    vis = screen.visible
+    v = screen.screen_covariance[vis]
     det = v[:, 0] * v[:, 2] - v[:, 1] ** 2
     assert np.all(det > 0) and np.all(v[:, 0] >= frame.prefilter_variance - 1e-9)
-    # A node never gets more DOF variance than a level-0 surfel at its depth would.
-    coc = screen.coc_radius_px[screen.visible]
-    assert np.all(v[:, 0] <= v[:, 0] + (frame.kappa * coc) ** 2)
+    added = (v - sharp.screen_covariance[vis])[:, [0, 2]]
+    dof = (frame.kappa * screen.coc_radius_px[vis]) ** 2
+    coarse = h.lod_variance[vis] > 0
+    tol = 1e-6 * (1 + dof)
+    assert np.all(added >= -tol[:, None]) and np.all(added <= (dof + tol)[:, None])
+    np.testing.assert_allclose(added[~coarse], np.stack([dof, dof], 1)[~coarse], rtol=1e-6,
+                               atol=1e-9)
+    assert np.any(added[coarse, 0] < 0.9 * dof[coarse])  # the LOD blur was taken off
 
 
 def _coverage(renderer, scene):
