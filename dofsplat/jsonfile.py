@@ -1,11 +1,35 @@
-"""Writing JSON files (stats, manifests, benchmark results) atomically."""
+"""JSON files (stats, manifests, benchmark results): values made JSON-ready, written atomically."""
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
 
 from dofsplat.errors import DofsplatError
+
+
+def json_ready(value: Any, non_finite: Literal["string", "null"]) -> Any:
+    """``value`` with NumPy scalars and arrays as Python ones, tuples as lists, keys and paths as
+    strings, and non-finite floats as ``"inf"`` / ``"nan"`` strings (batch stats and manifests,
+    where an infinite focus distance is a value) or ``null`` (benchmark results, where it means
+    "not measured")."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v, non_finite) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v, non_finite) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist(), non_finite)
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value) if non_finite == "string" else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
 
 
 def write_json_atomic(path: str | os.PathLike, data: dict, *, make_parents: bool = False) -> Path:

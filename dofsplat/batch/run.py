@@ -30,8 +30,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dofsplat.batch.spec import (
     BatchSpec,
     apply_frame,
@@ -43,7 +41,7 @@ from dofsplat.batch.spec import (
     scene_without_models,
 )
 from dofsplat.errors import DofsplatError
-from dofsplat.jsonfile import write_json_atomic
+from dofsplat.jsonfile import json_ready, write_json_atomic
 from dofsplat.output_paths import check_folder_takes_files, check_writable
 from dofsplat.progress import quiet as no_progress_bars
 from dofsplat.progress import set_quiet as set_progress_quiet
@@ -75,18 +73,6 @@ def one_line(err: BaseException) -> str:
     return " ".join(text.split())
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    return value
-
-
 class FrameRenderer:
     """A spec's scene, loaded once, and a Renderer: renders one frame at a time.
 
@@ -107,7 +93,7 @@ class FrameRenderer:
         start = time.perf_counter()
         scene = apply_frame(self.scene, self.spec, task.params, task.frame)
         image = self.renderer.render(scene)
-        return {"frame": task.frame, "stats": _jsonable(dict(self.renderer.stats)),
+        return {"frame": task.frame, "stats": json_ready(dict(self.renderer.stats), "string"),
                 "seconds": time.perf_counter() - start, "pid": os.getpid(), "image": image}
 
     def render(self, task: FrameTask) -> dict[str, Any]:
@@ -195,7 +181,7 @@ def _manifest(spec: BatchSpec, entries: dict[int, dict], failed: dict[int, str])
         "scene": str(spec.scene_path),
         "output": spec.output,
         "frame_count": spec.frames,
-        "settings": _jsonable(spec.settings),
+        "settings": json_ready(spec.settings, "string"),
         "finished": len(done),
         "complete": len(done) == spec.frames,
         "failed": [{"frame": f, "error": e} for f, e in sorted(failed.items())],

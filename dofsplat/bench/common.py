@@ -7,7 +7,6 @@ ratios within one run, never against thresholds.
 """
 
 import datetime
-import math
 import os
 import platform
 import statistics
@@ -22,7 +21,7 @@ import numpy as np
 
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
-from dofsplat.jsonfile import write_json_atomic
+from dofsplat.jsonfile import json_ready, write_json_atomic
 from dofsplat.scene import Scene
 
 T = TypeVar("T")
@@ -179,26 +178,9 @@ def aperture_for_coc(scene: Scene, coc_px: float) -> float:
 # --- output --------------------------------------------------------------------------------------
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready: NumPy scalars and arrays become Python ones, non-finite floats null."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
 def write_json(path: Path, data: dict[str, Any]) -> Path:
     """Write ``data`` as indented JSON, atomically (a crash never leaves half a file)."""
-    return write_json_atomic(path, _plain(data), make_parents=True)
+    return write_json_atomic(path, json_ready(data, "null"), make_parents=True)
 
 
 def save_result(result: dict[str, Any], out_dir: Path, report: Callable[[dict], str],
