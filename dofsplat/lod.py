@@ -15,6 +15,7 @@ level-0 surfel is covered exactly once; the kernel then adds only the rest of th
 (``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels.
 """
 
+import functools
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,14 @@ class Hierarchy:
 
     def __len__(self) -> int:
         return len(self.area)
+
+    @functools.cached_property
+    def long_axis_variance(self) -> np.ndarray:
+        """(M,) each node's larger tangent-axis variance (scene units^2), for the footprint rule
+        of ``select_nodes``: view-independent, so computed once per hierarchy, not per frame
+        (60 ms a frame at 1.4M nodes)."""
+        return np.maximum(np.einsum("ij,ij->i", self.axis_u, self.axis_u),
+                          np.einsum("ij,ij->i", self.axis_v, self.axis_v))
 
 
 def _direction_class(normal: np.ndarray) -> np.ndarray:
@@ -194,10 +203,9 @@ def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float
     allowed = lod_bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (frame.eta / z_safe) ** 2
-    footprint2 = np.maximum(np.sum(h.axis_u[coarse] ** 2, axis=1),
-                            np.sum(h.axis_v[coarse] ** 2, axis=1))
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
-                          | (px2_per_unit2 * footprint2 <= frame.lod_footprint_px ** 2)) & (
+                          | (px2_per_unit2 * h.long_axis_variance[coarse]
+                             <= frame.lod_footprint_px ** 2)) & (
         z > frame.near
     )
     covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable
