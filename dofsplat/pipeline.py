@@ -19,26 +19,29 @@ def scene_is_opaque(scene: Scene) -> bool:
     )
 
 
-def layer_budget(scene: Scene, frame: Frame) -> int:
+def layer_budget(scene: Scene, blurred: bool) -> int:
     """Surface layers to peel for one view: ``render.layers`` when the user set it; otherwise
     PINHOLE_LAYERS for an opaque view without CoC blur (the front surface, and behind its
     silhouettes' fringes the surface they partly cover) and DEFAULT_LAYER_CAP where the lens
-    blurs or something is transparent. Peeling stops earlier when a layer comes out empty."""
+    blurs or something is transparent (``blurred``: the view has CoC blur, ``Frame.blurred``).
+    Peeling stops earlier when a layer comes out empty."""
     if scene.render.layers is not None:
         return scene.render.layers
-    if not frame.blurred and scene_is_opaque(scene):
-        return PINHOLE_LAYERS
-    return DEFAULT_LAYER_CAP
+    return PINHOLE_LAYERS if _opaque_pinhole(scene, blurred) else DEFAULT_LAYER_CAP
 
 
-def unbounded_last_layer(scene: Scene, frame: Frame) -> bool:
+def _opaque_pinhole(scene: Scene, blurred: bool) -> bool:
+    return not blurred and scene_is_opaque(scene)
+
+
+def unbounded_last_layer(scene: Scene, blurred: bool) -> bool:
     """Whether the view's last layer takes every fragment behind the ones before it, without a
     visibility pass of its own: the automatic budget of an opaque view without CoC blur. Its
     second layer only shows through the anti-aliasing fringe of the first layer's silhouettes,
     where what lies behind is one surface but for rare stacks of several (their fringe pixels
     then show the coverage-weighted mean of the stack), so a visibility pass to bound it would
     cost a third more for the same image."""
-    return scene.render.layers is None and not frame.blurred and scene_is_opaque(scene)
+    return scene.render.layers is None and _opaque_pinhole(scene, blurred)
 
 
 def method_frames(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[Frame]:

@@ -119,7 +119,7 @@ def splat_draws(scene: Scene, frame: Frame, layers: int) -> int:
     """Passes over every splat in our view: the visibility passes (one more than the layers
     when the last one came back empty, i.e. the budget was not spent) and the accumulation
     groups."""
-    visibility = layers + (1 if layers < layer_budget(scene, frame) else 0)
+    visibility = layers + (1 if layers < layer_budget(scene, frame.blurred) else 0)
     return visibility + math.ceil(layers / LAYERS_PER_PASS)
 
 

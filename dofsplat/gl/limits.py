@@ -14,10 +14,9 @@ from pathlib import Path
 
 import moderngl
 
-from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.passes import COLOR_WEIGHT_DTYPES
-from dofsplat.pipeline import scene_is_opaque
+from dofsplat.pipeline import layer_budget
 from dofsplat.scene import Scene
 
 #: Bytes per pixel of a layer's targets, less the (sum rho c, sum rho) one: R32F + RGBA32F.
@@ -53,12 +52,10 @@ def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
 
 
 def layers_at_most(scene: Scene, method: str) -> int:
-    """The most layers a view of ``scene`` peels (``dofsplat.pipeline.layer_budget`` without
-    building a view)."""
-    if scene.render.layers is not None:
-        return scene.render.layers
-    blurred = method == "splat" and scene.lens.aperture_radius > 0.0
-    return PINHOLE_LAYERS if not blurred and scene_is_opaque(scene) else DEFAULT_LAYER_CAP
+    """The most layers a view of ``scene`` peels, before any view is built: only method
+    "splat" renders a view with CoC blur (accum's lens views and the postfilter's are pinhole
+    views)."""
+    return layer_budget(scene, blurred=method == "splat" and scene.lens.aperture_radius > 0.0)
 
 
 def available_memory_bytes() -> int | None:

@@ -129,8 +129,8 @@ class Renderer:
         size = (frame.width, frame.height)
         targets = self._layer_targets(size, scene.render.accumulation_precision)
         values = frame_uniforms(frame)
-        budget = layer_budget(scene, frame)
-        unbounded = unbounded_last_layer(scene, frame)
+        budget = layer_budget(scene, frame.blurred)
+        unbounded = unbounded_last_layer(scene, frame.blurred)
         used: list[LayerTarget] = []
         previous = None
         for i in range(budget):  # bound the layers front to back until one is empty ...

@@ -50,8 +50,8 @@ def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceVie
     view = ReferenceView(screen)
     frags = rasterize(screen, frame)
     previous = None
-    budget = layer_budget(scene, frame)
-    unbounded = unbounded_last_layer(scene, frame)
+    budget = layer_budget(scene, frame.blurred)
+    unbounded = unbounded_last_layer(scene, frame.blurred)
     for i in range(budget):
         if unbounded and i == budget - 1:  # every fragment the layers before did not take
             depth = np.full((frame.height, frame.width), EMPTY_DEPTH)
