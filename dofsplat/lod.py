@@ -8,7 +8,7 @@ the children's; covariance = that of the children's Gaussians, projected into th
 plane (elliptical axes). Relative to level 0 a node carries an isotropic "LOD blur" variance
 (its largest tangent variance minus its children's level-0 variance).
 
-``select_nodes`` picks per frame, top down, the coarsest node whose projected LOD blur fits in
+``select_nodes`` picks per view, top down, the coarsest node whose projected LOD blur fits in
 ``lod_bias`` times the view's blur (the DOF variance plus the prefilter), or whose footprint is
 at most ``lod_footprint_px`` (a sharp view of a scan denser than its pixels), so that every
 level-0 surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
@@ -24,8 +24,8 @@ import numpy as np
 
 from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
-from dofsplat.frame import Frame
 from dofsplat.surfels import Surfels, tangent_frame
+from dofsplat.view import View
 
 #: Coarsening stops when a level has at most this many nodes ...
 ROOT_NODES = 64
@@ -189,24 +189,24 @@ def _node_level(m: dict, centre: np.ndarray) -> dict:
 
 
 # --- per-frame selection ---------------------------------------------------------------------
-def select_nodes(h: Hierarchy, frame: Frame, anchor: np.ndarray, lod_bias: float) -> np.ndarray:
+def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float) -> np.ndarray:
     """Indices (into the hierarchy) of the top-down cut: per node, it is acceptable when its
     projected LOD blur (eta/z)^2 * lod_variance is at most lod_bias * (sigma_dof^2 +
     prefilter), or its projected footprint (eta/z) * (long axis sigma) at most
-    ``frame.lod_footprint_px``; a node is selected when acceptable and no ancestor is. Level 0
+    ``view.lod_footprint_px``; a node is selected when acceptable and no ancestor is. Level 0
     is always acceptable, so every surfel is covered by exactly one selected node."""
-    m = frame.view_from_local
+    m = view.view_from_local
     coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
-    z_safe = np.maximum(z, frame.near)
-    coc = frame.coc_per_inverse_depth * np.abs(1.0 / z_safe - frame.inverse_focus)
-    allowed = lod_bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
+    z_safe = np.maximum(z, view.near)
+    coc = view.coc_per_inverse_depth * np.abs(1.0 / z_safe - view.inverse_focus)
+    allowed = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
     acceptable = np.ones(len(h), bool)
-    px2_per_unit2 = (frame.eta / z_safe) ** 2
+    px2_per_unit2 = (view.eta / z_safe) ** 2
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
                           | (px2_per_unit2 * h.long_axis_variance[coarse]
-                             <= frame.lod_footprint_px ** 2)) & (
-        z > frame.near
+                             <= view.lod_footprint_px ** 2)) & (
+        z > view.near
     )
     covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable
     selected = np.zeros(len(h), bool)

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
-from dofsplat.frame import Frame, lens_samples, make_frame
 from dofsplat.lod import node_levels, select_nodes
 from dofsplat.scene import Model, Scene
 from dofsplat.splats import SplatSet
+from dofsplat.view import View, lens_samples, make_view
 
 
 def scene_is_opaque(scene: Scene) -> bool:
@@ -23,7 +23,7 @@ def layer_budget(scene: Scene, blurred: bool) -> int:
     """Surface layers to peel for one view: ``render.layers`` when the user set it; otherwise
     PINHOLE_LAYERS for an opaque view without CoC blur (the front surface, and behind its
     silhouettes' fringes the surface they partly cover) and DEFAULT_LAYER_CAP where the lens
-    blurs or something is transparent (``blurred``: the view has CoC blur, ``Frame.blurred``).
+    blurs or something is transparent (``blurred``: the view has CoC blur, ``View.blurred``).
     Peeling stops earlier when a layer comes out empty."""
     if scene.render.layers is not None:
         return scene.render.layers
@@ -44,13 +44,13 @@ def unbounded_last_layer(scene: Scene, blurred: bool) -> bool:
     return scene.render.layers is None and _opaque_pinhole(scene, blurred)
 
 
-def method_frames(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[Frame]:
+def method_views(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[View]:
     """The views a method averages: the centre view with CoC blur for "splat" (and the pinhole
     view under "postfilter"), ``samples`` sheared lens-sample views for "accum"."""
     if method == "accum" and scene.lens.aperture_radius > 0.0:
         offsets = lens_samples(samples) * scene.lens.aperture_radius
-        return [make_frame(scene, anchor, tuple(o), with_coc=False) for o in offsets]
-    return [make_frame(scene, anchor, with_coc=method == "splat")]
+        return [make_view(scene, anchor, tuple(o), with_coc=False) for o in offsets]
+    return [make_view(scene, anchor, with_coc=method == "splat")]
 
 
 @dataclass
@@ -71,15 +71,15 @@ class DrawList:
     splats_per_level: list[int]
 
 
-def draw_list(splat_set: SplatSet, frame: Frame) -> DrawList:
+def draw_list(splat_set: SplatSet, view: View) -> DrawList:
     """Level 0 of every model, or (where the view asks for LOD and the model has a hierarchy)
     the top-down cut chosen by ``dofsplat.lod.select_nodes``."""
     parts, ranges, first = [], [], 0
     per_level = np.zeros(0, np.int64)
     for r in splat_set.ranges:
         h = r.hierarchy
-        if h is not None and frame.lod_bias is not None:
-            local = select_nodes(h, frame, splat_set.anchor, frame.lod_bias)
+        if h is not None and view.lod_bias is not None:
+            local = select_nodes(h, view, splat_set.anchor, view.lod_bias)
             counts = np.bincount(node_levels(h, local), minlength=h.levels)
         else:
             local = np.arange(r.level0_count)

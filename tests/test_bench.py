@@ -222,7 +222,7 @@ def test_bench_ceiling_tiny_run(renderer, tmp_path):
     data = json.loads((tmp_path / "ceiling-test.json").read_text())
     assert set(data["machine"]) >= MACHINE_KEYS
     pinhole, blurred = data["points"]
-    assert (pinhole["frame"], blurred["frame"]) == ("pinhole", "blurred")
+    assert (pinhole["blur"], blurred["blur"]) == ("pinhole", "blurred")
     # the pinhole view spends its PINHOLE_LAYERS visibility passes, then one accumulation
     assert pinhole["layers"] == PINHOLE_LAYERS and pinhole["splat_draws"] == PINHOLE_LAYERS + 1
     assert blurred["layers"] > 1 and blurred["splat_draws"] > pinhole["splat_draws"]

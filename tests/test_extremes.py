@@ -150,7 +150,7 @@ def test_far_from_the_origin_matches_the_origin(renderer):
 def test_coverage_fades_to_zero_at_fringes_without_blow_up(renderer):
     scene = _scene_of(_plane_model(z=0.0, size=0.5, spacing=0.02), aperture_radius=0.05,
                       focus_distance=1.0)  # a blurred card over the empty background
-    view = renderer.view_layers(scene, renderer.frames(scene)[0])
+    view = renderer.view_layers(scene, renderer.views(scene)[0])
     fringe = [(cw[..., 3] > 0) & (cw[..., 3] < 0.05) for cw in view.color_weights]
     assert all(np.isfinite(cw).all() for cw in view.color_weights)
     assert any(f.any() for f in fringe)  # there are near-empty fringe pixels ...
@@ -185,7 +185,7 @@ BLURRED = {"aperture_radius": 0.1, "focus_distance": 2.0}
 def _matches_reference(renderer, scene):
     """The GPU image (rows top to bottom), checked against the NumPy reference with the image
     tolerances of tests/test_twin.py."""
-    frame = renderer.frames(scene)[0]
+    frame = renderer.views(scene)[0]
     gpu = renderer.view_layers(scene, frame).image
     err = np.abs(gpu - render_view(scene, scene_splats(scene), frame).image).max(axis=2)
     assert np.mean(err < 2e-3) > 0.99 and err.max() < 0.1, (np.mean(err < 2e-3), err.max())
@@ -246,13 +246,13 @@ def test_huge_depth_range_merges_the_card_with_the_wall(renderer, lens):
     huge = apply_overrides(scene, depth_range_scale=1e3)
     merged = _finite(_matches_reference(renderer, huge))
     # one layer takes both surfaces (a pinhole view's unbounded second layer stays empty)
-    layers = renderer.view_layers(huge, renderer.frames(huge)[0]).depth_opacity_ranges
+    layers = renderer.view_layers(huge, renderer.views(huge)[0]).depth_opacity_ranges
     assert len(layers) == (1 if lens else PINHOLE_LAYERS)
     assert all(d[..., 3].max() < EMPTY_COVERAGE for d in layers[1:])
     sums = []
     for part in (card, wall):
         part = apply_overrides(part, depth_range_scale=1e3)
-        sums.append(sum(renderer.view_layers(part, renderer.frames(part)[0]).color_weights))
+        sums.append(sum(renderer.view_layers(part, renderer.views(part)[0]).color_weights))
     both = np.flipud(sums[0] + sums[1])[inside]
     assert np.abs(merged[inside, :3] - both[:, :3] / both[:, 3:]).max() < 1e-4
     average = 0.5 * (card_alone[inside, :3] + wall_alone[inside, :3])
@@ -316,7 +316,7 @@ def test_float16_accumulation_stays_within_half_precision_of_float32(renderer, n
     else:
         scene = dataclasses.replace(make_scene(CARD_OVER_WALL), lens=case.get("lens", Lens()))
     half = apply_overrides(scene, accumulation_precision="float16")
-    frame = renderer.frames(scene)[0]
+    frame = renderer.views(scene)[0]
     full_view, half_view = renderer.view_layers(scene, frame), renderer.view_layers(half, frame)
     assert len(half_view.layer_depths) == len(full_view.layer_depths)
     for name_ in ("layer_depths", "depth_opacity_ranges"):
@@ -347,7 +347,7 @@ def test_float16_loses_a_faint_veil_of_tiny_fragments_without_blow_up(renderer):
     veil = _finite(renderer.render(scene))
     assert 1e-4 < veil[..., 3].max() < 1e-3
     half = apply_overrides(scene, accumulation_precision="float16")
-    view = renderer.view_layers(half, renderer.frames(half)[0])
+    view = renderer.view_layers(half, renderer.views(half)[0])
     assert all(cw[..., 3].max() == 0.0 for cw in view.color_weights)
     assert any(dor[..., 3].min() > 1e-4 for dor in view.depth_opacity_ranges)
     assert _finite(np.flipud(view.image).astype(np.float32))[..., 3].max() == 0.0
@@ -365,14 +365,14 @@ def test_splats_split_over_several_buffers_render_the_same(renderer, monkeypatch
     the setup stage's captured outputs."""
     scene = apply_overrides(_small(aperture_radius=0.1, focus_distance=2.0), lod=lod)
     whole = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
-    whole_setup = renderer.setup(scene, renderer.frames(scene)[0])
+    whole_setup = renderer.setup(scene, renderer.views(scene)[0])
     renderer.release()
     small = functools.partial(SplatGeometry, max_buffer_bytes=100 * 60 + 7)
     monkeypatch.setattr(renderer_module, "SplatGeometry", small)
     try:
         split = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
         assert renderer._geometry.chunks > 40
-        split_setup = renderer.setup(scene, renderer.frames(scene)[0])
+        split_setup = renderer.setup(scene, renderer.views(scene)[0])
     finally:
         renderer.release()  # the next test uploads into the usual single buffer again
     for method, image in whole.items():

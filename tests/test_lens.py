@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import make_scene
 
-from dofsplat.frame import lens_samples
 from dofsplat.scene.camera import Camera, Lens, coc_radius_px
+from dofsplat.view import lens_samples
 
 
 def test_coc_formula_and_limits():

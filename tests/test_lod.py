@@ -7,12 +7,12 @@ import pytest
 from conftest import make_scene, psnr
 
 from dofsplat import lod
-from dofsplat.frame import make_frame
 from dofsplat.reference.setup import splat_setup
 from dofsplat.scene.camera import Lens
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
 from dofsplat.scene.shapes import plane
 from dofsplat.splats import hierarchy_splats
+from dofsplat.view import make_view
 
 RECEDING_FLOOR = {
     "camera": {"position": [0.0, 0.6, 2.0], "look_at": [0.0, 0.0, -2.0], "fov_y": 45.0,
@@ -58,7 +58,7 @@ def test_hierarchy_conserves_area_and_coarsens(floor_hierarchy):
 def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     h = floor_hierarchy
     anchor = np.zeros(3)
-    frame = make_frame(floor_scene, anchor)
+    frame = make_view(floor_scene, anchor)
     bias = frame.lod_bias
     chosen = lod.select_nodes(h, frame, anchor, bias)
     levels = lod.node_levels(h, chosen)
@@ -91,9 +91,9 @@ def test_residual_dof_variance_is_psd(floor_scene, floor_hierarchy):
     h = floor_hierarchy
     scene = apply_overrides(floor_scene, kernel="gaussian")
     splats = hierarchy_splats(h, np.zeros(3))
-    frame = make_frame(scene, np.zeros(3))
+    frame = make_view(scene, np.zeros(3))
     screen = splat_setup(splats, frame)
-    sharp = splat_setup(splats, make_frame(scene, np.zeros(3), with_coc=False))
+    sharp = splat_setup(splats, make_view(scene, np.zeros(3), with_coc=False))
     vis = screen.visible
     v = screen.screen_covariance[vis]
     det = v[:, 0] * v[:, 2] - v[:, 1] ** 2
@@ -109,7 +109,7 @@ def test_residual_dof_variance_is_psd(floor_scene, floor_hierarchy):
 
 
 def _coverage(renderer, scene):
-    view = renderer.view_layers(scene, renderer.frames(scene)[0])
+    view = renderer.view_layers(scene, renderer.views(scene)[0])
     return np.flipud(sum(cw[..., 3] for cw in view.color_weights))
 
 

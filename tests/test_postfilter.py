@@ -17,14 +17,14 @@ import pytest
 from conftest import CARD_OVER_WALL, make_scene
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
-from dofsplat.frame import Frame, make_frame
 from dofsplat.gl.passes import LayerTargets, read_texture
 from dofsplat.gl.postfilter import POSTFILTER_TILE_PX, PostfilterPass
-from dofsplat.pipeline import method_frames
+from dofsplat.pipeline import method_views
 from dofsplat.reference import ReferenceView, render_reference, render_view
 from dofsplat.reference.postfilter import disc_area, postfilter_coc, postfilter_pass
 from dofsplat.scene.camera import Lens
 from dofsplat.splats import scene_splats
+from dofsplat.view import View, make_view
 
 PASS_ATOL = 2e-5
 INF = math.inf
@@ -42,10 +42,10 @@ def _card_scene(lens: Lens, width: int = 64, height: int = 48):
     return dataclasses.replace(make_scene({**CARD_OVER_WALL, "camera": camera}), lens=lens)
 
 
-def _frame(width: int, height: int) -> Frame:
+def _frame(width: int, height: int) -> View:
     """A pinhole frame of the given size (the postfilter only uses its size and eta)."""
     scene = make_scene({"camera": {"width": width, "height": height}})
-    return make_frame(scene, np.zeros(3), with_coc=False)
+    return make_view(scene, np.zeros(3), with_coc=False)
 
 
 def _layer(depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,11 +59,11 @@ def _layer(depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cw, dor
 
 
-def _pinhole_view(scene) -> tuple[Frame, ReferenceView]:
+def _pinhole_view(scene) -> tuple[View, ReferenceView]:
     """The reference's pinhole view of ``scene`` as method "postfilter" renders it (NumPy only:
     the same frame as the renderer's, from the same anchor)."""
     splat_set = scene_splats(scene)
-    frame = method_frames(scene, splat_set.anchor, "postfilter", 1)[0]
+    frame = method_views(scene, splat_set.anchor, "postfilter", 1)[0]
     return frame, render_view(scene, splat_set, frame)
 
 
@@ -73,7 +73,7 @@ def postfilter(renderer) -> PostfilterPass:
         return PostfilterPass(renderer.ctx)
 
 
-def _gpu(renderer, postfilter, image, cw, dor, frame: Frame, lens: Lens) -> np.ndarray:
+def _gpu(renderer, postfilter, image, cw, dor, frame: View, lens: Lens) -> np.ndarray:
     """The GPU pass on the given arrays (GL orientation), read back as (H, W, 4). Runs with the
     renderer's context current, as the Renderer's own methods do (GL calls go to the current
     context, which a Renderer call does not leave set)."""

@@ -71,7 +71,7 @@ def _assert_sound(screen, label: str) -> None:
 @given(scene=extreme_scenes())
 def test_setup_is_sound_at_the_extremes(renderer, scene):
     scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, lod=False))
-    frame = renderer.frames(scene, "splat")[0]
+    frame = renderer.views(scene, "splat")[0]
     _assert_sound(screen_splats(scene_splats(scene), frame), "reference")
     _assert_sound(renderer.setup(scene, frame), "GL")
     image = renderer.render(scene)

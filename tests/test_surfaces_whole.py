@@ -28,7 +28,7 @@ def blurred_floor():
 def test_receding_floor_covers_each_pixel_once(renderer, blurred_floor):
     # Without the lens-shear weight the blurred splats of the receding floor summed to 1.32 in
     # its lower rows (its CoC grows by ~1 px per px there); each lens view covers a pixel once.
-    layers = renderer.view_layers(blurred_floor, renderer.frames(blurred_floor)[0])
+    layers = renderer.view_layers(blurred_floor, renderer.views(blurred_floor)[0])
     coverage = sum(d[..., 3] for d in layers.depth_opacity_ranges)
     floor_rows = coverage[4:45, 20:140]  # GL rows from the bottom: the floor below the horizon
     print(f"coverage of the blurred floor: {floor_rows.min():.3f} .. {floor_rows.max():.3f}")

@@ -39,7 +39,7 @@ def _scene(lens_kernel: tuple[Lens, str], shading: str = "unlit"):
 
 
 def _frame(renderer, scene):
-    return renderer.frames(scene)[0]
+    return renderer.views(scene)[0]
 
 
 @pytest.mark.parametrize("lens_name", LENSES)

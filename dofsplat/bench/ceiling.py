@@ -36,13 +36,13 @@ from dofsplat.bench.common import (
 )
 from dofsplat.bench.scenes import BenchScene, default_scene, dense_scene
 from dofsplat.constants import LAYERS_PER_PASS
-from dofsplat.frame import Frame
 from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.pipeline import layer_budget
 from dofsplat.scene import Scene
 from dofsplat.scene.config import apply_overrides
+from dofsplat.view import View
 
 #: The blurred frame's largest CoC radius, as a fraction of the image width.
 BLUR_COC_FRACTION = 0.1
@@ -106,20 +106,20 @@ class TrivialSplatPass:
         self.target.release()
 
 
-def drawn_quads(renderer: Renderer, scene: Scene, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
-    """Centres and 3σ half extents (px) of the visible splats our view ``frame`` of ``scene``
+def drawn_quads(renderer: Renderer, scene: Scene, view: View) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and 3σ half extents (px) of the visible splats our view ``view`` of ``scene``
     draws, from the GL setup stage."""
-    splats = renderer.setup(scene, frame)
-    indices = renderer.draw_list(scene, frame).indices
+    splats = renderer.setup(scene, view)
+    indices = renderer.draw_list(scene, view).indices
     keep = indices[splats.visible[indices]]
     return splats.center_px[keep], splats.half_extent_px[keep]
 
 
-def splat_draws(scene: Scene, frame: Frame, layers: int) -> int:
+def splat_draws(scene: Scene, view: View, layers: int) -> int:
     """Passes over every splat in our view: the visibility passes (one more than the layers
     when the last one came back empty, i.e. the budget was not spent) and the accumulation
     groups."""
-    visibility = layers + (1 if layers < layer_budget(scene, frame.blurred) else 0)
+    visibility = layers + (1 if layers < layer_budget(scene, view.blurred) else 0)
     return visibility + math.ceil(layers / LAYERS_PER_PASS)
 
 
@@ -143,17 +143,17 @@ class CeilingBenchConfig:
         return cls("full", 320, 240, repeats=7, point_budget_s=10.0, dense_surfels=1_000_000)
 
 
-def measure(renderer: Renderer, trivial: TrivialSplatPass, bench: BenchScene, frame: str,
+def measure(renderer: Renderer, trivial: TrivialSplatPass, bench: BenchScene, blur: str,
             scene: Scene, config: CeilingBenchConfig) -> dict[str, Any]:
     ours = time_frames(renderer, scene, config.repeats, config.point_budget_s)
-    view = renderer.frames(scene)[0]
+    view = renderer.views(scene)[0]
     center, half = drawn_quads(renderer, scene, view)
     trivial.upload(center, half)
     trivial_ms = trivial.time_ms(config.repeats)
     fragments = trivial.fragments()
     draws = splat_draws(scene, view, int(ours.stats["layers"]))
     point = {
-        "scene": bench.name, "frame": frame, "surfels": scene.surfel_count,
+        "scene": bench.name, "blur": blur, "surfels": scene.surfel_count,
         "max_coc_px": ours.stats["max_coc_px"], "splats": len(center),
         "mean_quad_px": fragments / max(len(center), 1), "fragments": fragments,
         "layers": ours.stats["layers"], "splat_draws": draws,
@@ -163,7 +163,7 @@ def measure(renderer: Renderer, trivial: TrivialSplatPass, bench: BenchScene, fr
         "ours_over_trivial": ours.frame_ms / trivial_ms,
         "ours_over_trivial_same_draws": ours.frame_ms / (trivial_ms * draws),
     }
-    log(f"  {bench.name:>8} {frame:>8}: ours {ours.frame_ms:8.1f} ms ({point['layers']} layers, "
+    log(f"  {bench.name:>8} {blur:>8}: ours {ours.frame_ms:8.1f} ms ({point['layers']} layers, "
         f"{draws} splat draws); trivial {trivial_ms:7.1f} ms for {len(center)} splats of "
         f"{point['mean_quad_px']:.0f} px: {point['ours_over_trivial']:.1f}x one draw, "
         f"{point['ours_over_trivial_same_draws']:.2f}x as many draws")
@@ -206,9 +206,9 @@ def run(config: CeilingBenchConfig, out_dir: Path, *, plot: bool = True,
         for bench in scenes:
             blurred = apply_overrides(bench.scene, aperture_radius=aperture_for_coc(
                 bench.scene, BLUR_COC_FRACTION * config.width))
-            for frame, scene in (("pinhole", apply_overrides(bench.scene, aperture_radius=0.0)),
+            for blur, scene in (("pinhole", apply_overrides(bench.scene, aperture_radius=0.0)),
                                  ("blurred", blurred)):
-                points.append(measure(renderer, trivial, bench, frame, scene, config))
+                points.append(measure(renderer, trivial, bench, blur, scene, config))
             renderer.release()
     finally:
         trivial.release()
@@ -222,11 +222,11 @@ def run(config: CeilingBenchConfig, out_dir: Path, *, plot: bool = True,
 
 def report(result: dict[str, Any]) -> str:
     lines = [machine_line(result),
-             f"{'scene':>8} {'frame':>8} | {'splats':>8} {'px/quad':>7} | {'ours ms':>8} "
+             f"{'scene':>8} {'blur':>8} | {'splats':>8} {'px/quad':>7} | {'ours ms':>8} "
              f"{'draws':>5} | {'trivial ms':>10} {'Msplat/s':>8} {'Mfrag/s':>8} | "
              f"{'ours/1 draw':>11} {'ours/same draws':>15}"]
     for p in result["points"]:
-        lines.append(f"{p['scene']:>8} {p['frame']:>8} | {p['splats']:8d} "
+        lines.append(f"{p['scene']:>8} {p['blur']:>8} | {p['splats']:8d} "
                      f"{p['mean_quad_px']:7.0f} | {p['ours_ms']:8.1f} {p['splat_draws']:5d} | "
                      f"{p['trivial_ms']:10.1f} {p['trivial_splats_per_s'] / 1e6:8.2f} "
                      f"{p['trivial_fragments_per_s'] / 1e6:8.1f} | "
@@ -249,7 +249,7 @@ def plot_result(result: dict[str, Any], path: Path) -> Path:
     for i, p in enumerate(points):
         ax.annotate(f"{p['ours_over_trivial_same_draws']:.1f}x", (i + width, p["ours_ms"]),
                     ha="center", va="bottom", fontsize=8)
-    ax.set_xticks(x, [f"{p['scene']}\n{p['frame']}\n{p['splats'] / 1e3:.0f}k splats"
+    ax.set_xticks(x, [f"{p['scene']}\n{p['blur']}\n{p['splats'] / 1e3:.0f}k splats"
                       for p in points], fontsize=8)
     ax.set_yscale("log")
     ax.set_ylabel("median time (ms)")

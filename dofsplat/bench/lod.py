@@ -369,7 +369,7 @@ def _cell(p: dict[str, Any]) -> str:
 
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
-    """Frame time vs CoC radius (log y), one line per scene x {LOD, no LOD}; and the PSNRs."""
+    """View time vs CoC radius (log y), one line per scene x {LOD, no LOD}; and the PSNRs."""
     plt = pyplot()
 
     has_psnr = bool(result["psnr"])

@@ -104,7 +104,7 @@ def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str,
                      resident_bytes: int = 0) -> None:
     """A one-line DofsplatError where the scene's image is larger than GL can render or the
     machine can hold. ``resident_bytes``: of the memory the frame needs, what its renderer holds
-    already (targets made for an earlier frame), which the available memory no longer counts."""
+    already (targets made for an earlier view), which the available memory no longer counts."""
     width, height = scene.camera.width, scene.camera.height
     needed = frame_memory_bytes(width, height, layers_at_most(scene, method),
                                 scene.render.accumulation_precision, method) - resident_bytes

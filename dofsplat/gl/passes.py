@@ -11,11 +11,11 @@ import numpy as np
 from dofsplat import progress
 from dofsplat.constants import DISC_PROFILE_UNIT, EMPTY_DEPTH, MAX_LAYERS
 from dofsplat.disc_profile import disc_profile_table
-from dofsplat.frame import Frame
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Model
 from dofsplat.splats import SPLAT_FIELDS
+from dofsplat.view import View
 
 SPLAT_FORMAT = " ".join(f"{width}f" for _, width in SPLAT_FIELDS)
 SPLAT_ATTRIBUTES = tuple(f"in_{name}" for name, _ in SPLAT_FIELDS)
@@ -42,28 +42,28 @@ SETUP_VARYINGS = (
 )
 
 
-def frame_uniforms(frame: Frame) -> dict[str, object]:
+def view_uniforms(view: View) -> dict[str, object]:
     """Uniform values of a view, shared by every splat program."""
     return {
-        "view_from_local": np.ascontiguousarray(frame.view_from_local.T),  # GLSL is column-major
-        "viewport_px": (float(frame.width), float(frame.height)),
-        "eta": frame.eta,
-        "lens_shift": tuple(float(v) for v in frame.lens_shift),
-        "eye_local": tuple(float(v) for v in frame.eye_local),
-        "near_depth": frame.near,
-        "far_depth": frame.far,
-        "coc_per_inverse_depth": frame.coc_per_inverse_depth,
-        "inverse_focus": frame.inverse_focus,
-        "kappa": frame.kappa,
-        "disc_kernel": frame.disc_kernel,
-        "prefilter_variance": frame.prefilter_variance,
-        "depth_range_scale": frame.depth_range_scale,
-        "shading": frame.shading,
-        "ambient": frame.ambient,
-        "light_count": int(np.count_nonzero(frame.light_color.any(axis=1))),
-        "light_vector": frame.light_vector,
-        "light_color": frame.light_color,
-        "depth_scale": frame.depth_scale,
+        "view_from_local": np.ascontiguousarray(view.view_from_local.T),  # GLSL is column-major
+        "viewport_px": (float(view.width), float(view.height)),
+        "eta": view.eta,
+        "lens_shift": tuple(float(v) for v in view.lens_shift),
+        "eye_local": tuple(float(v) for v in view.eye_local),
+        "near_depth": view.near,
+        "far_depth": view.far,
+        "coc_per_inverse_depth": view.coc_per_inverse_depth,
+        "inverse_focus": view.inverse_focus,
+        "kappa": view.kappa,
+        "disc_kernel": view.disc_kernel,
+        "prefilter_variance": view.prefilter_variance,
+        "depth_range_scale": view.depth_range_scale,
+        "shading": view.shading,
+        "ambient": view.ambient,
+        "light_count": int(np.count_nonzero(view.light_color.any(axis=1))),
+        "light_vector": view.light_vector,
+        "light_color": view.light_color,
+        "depth_scale": view.depth_scale,
     }
 
 
@@ -186,13 +186,13 @@ class SetupPass:
         # Draw calls need a complete framebuffer bound, even with nothing rasterised.
         self.framebuffer = ctx.simple_framebuffer((1, 1))
 
-    def run(self, geometry: SplatGeometry, frame: Frame, ranges) -> ScreenSplats:
+    def run(self, geometry: SplatGeometry, view: View, ranges) -> ScreenSplats:
         floats = sum(w for _, w in SETUP_VARYINGS)
         # The captured outputs go through one buffer below MAX_BUFFER_BYTES, batch by batch.
         per_batch = min(max(geometry.count, 1), MAX_BUFFER_BYTES // (floats * 4))
         out = self.ctx.buffer(reserve=per_batch * floats * 4)
         rows = np.empty((geometry.count, floats), np.float32)
-        set_uniforms(self.program, frame_uniforms(frame))
+        set_uniforms(self.program, view_uniforms(view))
         self.framebuffer.use()
         for r in ranges:
             set_uniforms(self.program, material_uniforms(r.model))

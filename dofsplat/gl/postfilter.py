@@ -17,10 +17,10 @@ import math
 import moderngl
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
-from dofsplat.frame import Frame
 from dofsplat.gl.passes import LayerTarget
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.scene.camera import Lens
+from dofsplat.view import View
 
 #: Side of the square tiles whose largest CoC bounds the gather window of their pixels. Small
 #: tiles follow the CoC more closely; 16 px keeps the two tile stages negligible (GPU only).
@@ -76,15 +76,15 @@ class PostfilterPass:
             self._targets[size] = _Targets(self.ctx, size)
         return self._targets[size]
 
-    def run(self, image: moderngl.Texture, layer: LayerTarget, frame: Frame,
+    def run(self, image: moderngl.Texture, layer: LayerTarget, view: View,
             lens: Lens) -> moderngl.Texture:
         """The blurred ``image`` (RGBA32F, same size; alpha blurred like the colour).
 
-        The CoC comes from ``lens`` and the focal length ``frame.eta``: the pinhole frame that
+        The CoC comes from ``lens`` and the focal length ``view.eta``: the pinhole frame that
         rendered ``image`` has its own per-splat CoC switched off. View depth is the first
         layer's sum rho z / sum rho; pixels without a surface are background at infinity.
         """
-        size = (frame.width, frame.height)
+        size = (view.width, view.height)
         targets = self.targets(size)
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
         # Every input on its own unit, bound once: no stage samples the texture it renders to.
@@ -94,7 +94,7 @@ class PostfilterPass:
                           (targets.tile_window, "tile_window"), (image, "source_image")):
             tex.use(location=_UNITS[name])
         set_uniforms(self.programs[0], {
-            "coc_per_inverse_depth": frame.eta * lens.aperture_radius,
+            "coc_per_inverse_depth": view.eta * lens.aperture_radius,
             "inverse_focus": lens.inverse_focus,
         })
         for vao, fbo in zip(self.vaos, targets.framebuffers, strict=True):

@@ -17,7 +17,6 @@ import numpy as np
 from dofsplat import progress
 from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
-from dofsplat.frame import Frame
 from dofsplat.gl.context import create_headless_context, gl_renderer
 from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
@@ -27,21 +26,22 @@ from dofsplat.gl.passes import (
     ResolvePass,
     SetupPass,
     SplatGeometry,
-    frame_uniforms,
     read_texture,
+    view_uniforms,
 )
 from dofsplat.gl.postfilter import PostfilterPass
 from dofsplat.pipeline import (
     DrawList,
     draw_list,
     layer_budget,
-    method_frames,
+    method_views,
     unbounded_last_layer,
 )
 from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import coc_radius_px
 from dofsplat.splats import SplatSet, scene_splats
+from dofsplat.view import View
 
 
 @dataclass
@@ -115,22 +115,22 @@ class Renderer:
         return self._targets
 
     # --- one view ----------------------------------------------------------------------------
-    def _render_view(self, scene: Scene, frame: Frame, keep: ViewLayers | None = None):
+    def _render_view(self, scene: Scene, view: View, keep: ViewLayers | None = None):
         """Peel layers until the budget is spent or one is empty; resolve. Returns the resolved
         texture and the number of layers used."""
         splat_set = self._upload(scene)
         # Level 0 is the same list in every view without LOD (all lens samples of "accum"):
         # upload it once per splat set rather than once per view.
-        if frame.lod_bias is not None or not self._level0_indices_uploaded:
-            self._last_draw = draw_list(splat_set, frame)
+        if view.lod_bias is not None or not self._level0_indices_uploaded:
+            self._last_draw = draw_list(splat_set, view)
             self._geometry.set_indices(self._last_draw.indices)
-            self._level0_indices_uploaded = frame.lod_bias is None
+            self._level0_indices_uploaded = view.lod_bias is None
         ranges = self._last_draw.ranges
-        size = (frame.width, frame.height)
+        size = (view.width, view.height)
         targets = self._layer_targets(size, scene.render.accumulation_precision)
-        values = frame_uniforms(frame)
-        budget = layer_budget(scene, frame.blurred)
-        unbounded = unbounded_last_layer(scene, frame.blurred)
+        values = view_uniforms(view)
+        budget = layer_budget(scene, view.blurred)
+        unbounded = unbounded_last_layer(scene, view.blurred)
         used: list[LayerTarget] = []
         previous = None
         for i in range(budget):  # bound the layers front to back until one is empty ...
@@ -158,29 +158,29 @@ class Renderer:
         return image, len(used)
 
     @_on_own_context
-    def view_layers(self, scene: Scene, frame: Frame) -> ViewLayers:
+    def view_layers(self, scene: Scene, view: View) -> ViewLayers:
         """Every layer of one view read back (for tests and debugging)."""
         keep = ViewLayers()
-        self._render_view(scene, frame, keep)
+        self._render_view(scene, view, keep)
         return keep
 
     @_on_own_context
-    def setup(self, scene: Scene, frame: Frame) -> ScreenSplats:
+    def setup(self, scene: Scene, view: View) -> ScreenSplats:
         """The setup stage's per-splat outputs (transform feedback), for tests."""
         splat_set = self._upload(scene)
         if self._setup_pass is None:
             self._setup_pass = SetupPass(self.ctx)
-        return self._setup_pass.run(self._geometry, frame, splat_set.ranges)
+        return self._setup_pass.run(self._geometry, view, splat_set.ranges)
 
     @_on_own_context
-    def draw_list(self, scene: Scene, frame: Frame) -> DrawList:
+    def draw_list(self, scene: Scene, view: View) -> DrawList:
         """The records a view draws, as rows of the uploaded splats (those ``setup`` returns)."""
-        return draw_list(self._upload(scene), frame)
+        return draw_list(self._upload(scene), view)
 
     @_on_own_context
-    def frames(self, scene: Scene, method: str | None = None, samples: int | None = None):
+    def views(self, scene: Scene, method: str | None = None, samples: int | None = None):
         splat_set = self._upload(scene)
-        return method_frames(
+        return method_views(
             scene, splat_set.anchor, method or scene.render.method, samples or scene.render.samples
         )
 
@@ -199,20 +199,20 @@ class Renderer:
         method = method or scene.render.method
         check_frame_fits(self.ctx, scene, method, self._resident_target_bytes(scene))
         self._make_image_target(scene.camera.width, scene.camera.height)
-        frames = self.frames(scene, method, samples)
+        views = self.views(scene, method, samples)
         times, image, layers = [], None, 0
         for i in range(1 + repeat if repeat else 1):
             start = time.perf_counter()
-            image, layers = self._render_method(scene, method, frames)
+            image, layers = self._render_method(scene, method, views)
             self.ctx.finish()
             if not repeat or i > 0:
                 times.append(1e3 * (time.perf_counter() - start))
-        self.stats = self._stats(scene, method, frames, statistics.median(times), layers)
+        self.stats = self._stats(scene, method, views, statistics.median(times), layers)
         return image
 
     def _resident_target_bytes(self, scene: Scene) -> int:
         """Bytes of the layer and image targets made already at the scene's size and precision
-        (reused by its next frame)."""
+        (reused by its next view)."""
         size = (scene.camera.width, scene.camera.height)
         precision = scene.render.accumulation_precision
         targets = self._targets
@@ -231,28 +231,28 @@ class Renderer:
                                 f"an RGBA32F render target of that size ({err}); make "
                                 "camera.width/height (--width/--height) smaller") from None
 
-    def _render_method(self, scene: Scene, method: str, frames: list[Frame]):
+    def _render_method(self, scene: Scene, method: str, views: list[View]):
         if method == "postfilter":
-            tex, layers = self._render_view(scene, frames[0])
+            tex, layers = self._render_view(scene, views[0])
             if self._postfilter_pass is None:
                 self._postfilter_pass = PostfilterPass(self.ctx)
             if layers:  # an empty view is the background, which a blur leaves as it is
-                tex = self._postfilter_pass.run(tex, self._targets[0], frames[0], scene.lens)
+                tex = self._postfilter_pass.run(tex, self._targets[0], views[0], scene.lens)
             return np.flipud(read_texture(tex)).copy(), layers
-        if len(frames) == 1:
-            tex, layers = self._render_view(scene, frames[0])
+        if len(views) == 1:
+            tex, layers = self._render_view(scene, views[0])
             return np.flipud(read_texture(tex)).copy(), layers
-        total = np.zeros((frames[0].height, frames[0].width, 4), np.float64)
+        total = np.zeros((views[0].height, views[0].width, 4), np.float64)
         layers = 0
-        with progress.bar(len(frames), "accum lens samples", unit="view") as views:
-            for frame in frames:
-                tex, used = self._render_view(scene, frame)
+        with progress.bar(len(views), "accum lens samples", unit="view") as bar:
+            for view in views:
+                tex, used = self._render_view(scene, view)
                 total += read_texture(tex)
                 layers = max(layers, used)
-                views.update()
-        return np.flipud(total / len(frames)).astype(np.float32), layers
+                bar.update()
+        return np.flipud(total / len(views)).astype(np.float32), layers
 
-    def _stats(self, scene: Scene, method: str, frames: list[Frame], frame_ms: float,
+    def _stats(self, scene: Scene, method: str, views: list[View], frame_ms: float,
                layers: int) -> dict[str, object]:
         splat_set = self._splat_set
         return {
@@ -260,9 +260,9 @@ class Renderer:
             "splats": len(self._last_draw.indices),
             "splats_per_level": self._last_draw.splats_per_level,
             "surfels": scene.surfel_count,
-            "max_coc_px": max_coc_in_view(splat_set, frames[0], scene),
+            "max_coc_px": max_coc_in_view(splat_set, views[0], scene),
             "layers": layers,
-            "views": len(frames),
+            "views": len(views),
             "gl_renderer": self.gl_renderer,
             "method": method,
             "width": scene.camera.width,
@@ -286,12 +286,12 @@ class Renderer:
 STATS_BATCH = 1 << 20
 
 
-def max_coc_in_view(splat_set: SplatSet, frame: Frame, scene: Scene) -> float:
+def max_coc_in_view(splat_set: SplatSet, view: View, scene: Scene) -> float:
     """The largest CoC radius (px) of the surfel centres (level 0; the coarser LOD nodes lie
     among them) that project into the image. The CoC grows monotonically away from the focus
     plane on either side, so it is the larger of the nearest and the farthest such centre's."""
-    m = frame.view_from_local
-    half_tan = 0.5 * np.array([frame.width, frame.height]) / frame.eta  # |x / z| inside the image
+    m = view.view_from_local
+    half_tan = 0.5 * np.array([view.width, view.height]) / view.eta  # |x / z| inside the image
     nearest, farthest = math.inf, -math.inf
     for r in splat_set.ranges:
         positions = splat_set.splats["position"][r.first : r.first + r.level0_count]

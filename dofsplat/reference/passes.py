@@ -20,8 +20,8 @@ from dofsplat.constants import (
     SIGMA_PER_RADIUS,
 )
 from dofsplat.disc_profile import disc_profile
-from dofsplat.frame import Frame
 from dofsplat.reference.setup import ScreenSplats
+from dofsplat.view import View
 
 
 @dataclass
@@ -38,9 +38,9 @@ class Fragments:
     merge_range: np.ndarray  # (F,)
 
 
-def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
+def rasterize(screen: ScreenSplats, view: View) -> Fragments:
     """Fragments of the visible splats' bounding quads whose pixel centre lies in the cutoff."""
-    w, h = frame.width, frame.height
+    w, h = view.width, view.height
     idx = np.flatnonzero(screen.visible)
     c, e = screen.center_px[idx], screen.half_extent_px[idx]
     lo = np.clip(np.ceil(c - e - 0.5), 0, [w, h]).astype(np.int64)
@@ -62,7 +62,7 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
     splat, frag_px, r2, disc = splat[keep], frag_px[keep], r2[keep], disc[keep]
     shear = 1.0 + np.sum((frag_px - screen.center_px[splat]) * screen.coc_weight_slope[splat], 1)
     weight = screen.amplitude[splat] * disc_profile(r2, disc) * np.maximum(shear, 0.0)
-    depth = fragment_view_depth(screen, splat, frag_px, frame)
+    depth = fragment_view_depth(screen, splat, frag_px, view)
     return Fragments(
         pixel=(y[keep] * w + x[keep]),
         splat=splat,
@@ -76,11 +76,11 @@ def rasterize(screen: ScreenSplats, frame: Frame) -> Fragments:
 
 
 def fragment_view_depth(screen: ScreenSplats, splat: np.ndarray, frag_px: np.ndarray,
-                        frame: Frame) -> np.ndarray:
+                        view: View) -> np.ndarray:
     """Tangent-plane depth inside the reconstruction disc, the centre depth outside it."""
-    viewport = np.array([frame.width, frame.height], np.float64)
+    viewport = np.array([view.width, view.height], np.float64)
     ray = np.concatenate(
-        [(frag_px - 0.5 * viewport) / frame.eta - frame.lens_shift, -np.ones((len(splat), 1))],
+        [(frag_px - 0.5 * viewport) / view.eta - view.lens_shift, -np.ones((len(splat), 1))],
         axis=1,
     )
     p, u, v = screen.eye_position[splat], screen.eye_axis_u[splat], screen.eye_axis_v[splat]
@@ -95,9 +95,9 @@ def fragment_view_depth(screen: ScreenSplats, splat: np.ndarray, frag_px: np.nda
     return np.where(inside, t, screen.view_depth[splat])
 
 
-def _near_far_ends(frags: Fragments, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
-    near = np.clip((frags.view_depth - frags.depth_range) / frame.depth_scale, 0, 1)
-    far = np.clip((frags.view_depth + frags.depth_range) / frame.depth_scale, 0, LARGEST_BOUND)
+def _near_far_ends(frags: Fragments, view: View) -> tuple[np.ndarray, np.ndarray]:
+    near = np.clip((frags.view_depth - frags.depth_range) / view.depth_scale, 0, 1)
+    far = np.clip((frags.view_depth + frags.depth_range) / view.depth_scale, 0, LARGEST_BOUND)
     return near, far
 
 
@@ -107,20 +107,20 @@ def _not_taken(frags: Fragments, near: np.ndarray, previous_layer_depth: np.ndar
     return near > previous_layer_depth.ravel()[frags.pixel]
 
 
-def visibility_pass(frags: Fragments, frame: Frame, previous_layer_depth: np.ndarray | None,
+def visibility_pass(frags: Fragments, view: View, previous_layer_depth: np.ndarray | None,
                     bound_by_discs_only: bool = False) -> np.ndarray:
     """The layer's bound per pixel: the nearest far end of the fragments not yet taken that
     bound a layer (only those inside their splat's disc with ``bound_by_discs_only``), as view
     depth / depth_scale (EMPTY_DEPTH where there is none). (H, W)."""
-    near, far = _near_far_ends(frags, frame)
+    near, far = _near_far_ends(frags, view)
     keep = _not_taken(frags, near, previous_layer_depth)
     keep &= frags.inside_disc if bound_by_discs_only else frags.bounds_layer
-    depth = np.full(frame.width * frame.height, EMPTY_DEPTH)
+    depth = np.full(view.width * view.height, EMPTY_DEPTH)
     np.minimum.at(depth, frags.pixel[keep], far[keep])
-    return depth.reshape(frame.height, frame.width)
+    return depth.reshape(view.height, view.width)
 
 
-def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
+def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
                       previous_layer_depth: np.ndarray | None,
                       layer_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sums of (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) over the fragments of
@@ -130,11 +130,11 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
     a float16 blend result to the implementation (llvmpipe truncates), so the reference holds
     both precisions to the sums they approximate (tests/test_extremes.py bounds the difference).
     """
-    near, _ = _near_far_ends(frags, frame)
+    near, _ = _near_far_ends(frags, view)
     keep = _not_taken(frags, near, previous_layer_depth)
     keep &= near <= layer_depth.ravel()[frags.pixel]
     px, rho, s = frags.pixel[keep], frags.weight[keep], frags.splat[keep]
-    n = frame.width * frame.height
+    n = view.width * view.height
     color_weight = np.zeros((n, 4))
     depth_opacity_range = np.zeros((n, 4))
     for channel, values in enumerate([*(rho[:, None] * screen.color[s]).T, rho]):
@@ -143,18 +143,18 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, frame: Frame,
         [rho * frags.view_depth[keep], rho * screen.opacity[s], rho * frags.merge_range[keep], rho]
     ):
         depth_opacity_range[:, channel] = np.bincount(px, values, minlength=n)
-    shape = (frame.height, frame.width, 4)
+    shape = (view.height, view.width, 4)
     return color_weight.reshape(shape), depth_opacity_range.reshape(shape)
 
 
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
-                 frame: Frame, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
+                 view: View, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
     """Normalise, merge layers of one surface, composite front to back over the background.
     Colour and coverage come from ``color_weights``; presence, merging and the mean depth, range
     and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in
     resolve.frag. Returns (H, W, 4) RGBA in GL orientation; A is the total coverage
     1 - transmittance."""
-    shape = (frame.height, frame.width)
+    shape = (view.height, view.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
     group_cw = np.zeros((*shape, 4))

@@ -19,8 +19,8 @@ from dofsplat.constants import (
     POSTFILTER_MAX_RADIUS_PX,
     POSTFILTER_MIN_RADIUS_PX,
 )
-from dofsplat.frame import Frame
 from dofsplat.scene.camera import Lens
+from dofsplat.view import View
 
 
 def disc_cover(dist: float, radius: np.ndarray) -> np.ndarray:
@@ -36,32 +36,32 @@ def disc_area(radius: np.ndarray) -> np.ndarray:
     return math.pi * radius * radius + (1.0 - 0.25 * math.pi)
 
 
-def postfilter_coc(color_weight: np.ndarray, depth_opacity_range: np.ndarray, frame: Frame,
+def postfilter_coc(color_weight: np.ndarray, depth_opacity_range: np.ndarray, view: View,
                    lens: Lens) -> tuple[np.ndarray, np.ndarray]:
     """Per pixel (inverse view depth, CoC radius in px), each (H, W).
 
     Depth is the first layer's sum rho z / sum rho; a pixel without a surface (coverage below
     EMPTY_COVERAGE) is background at infinite depth, inverse depth 0. The radius is
     eta * a * |1/z - 1/P| clamped to [POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX].
-    ``frame`` gives the focal length: the pinhole frame's own CoC factor is 0.
+    ``view`` gives the focal length: the pinhole frame's own CoC factor is 0.
     """
     weight = color_weight[..., 3].astype(np.float64)
     present = weight >= EMPTY_COVERAGE
     depth_sum = np.where(present, depth_opacity_range[..., 0], 1.0)
     inverse_depth = np.where(present, weight / depth_sum, 0.0)
-    radius = frame.eta * lens.aperture_radius * np.abs(inverse_depth - lens.inverse_focus)
+    radius = view.eta * lens.aperture_radius * np.abs(inverse_depth - lens.inverse_focus)
     return inverse_depth, np.clip(radius, POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX)
 
 
 def postfilter_pass(image: np.ndarray, color_weight: np.ndarray,
-                    depth_opacity_range: np.ndarray, frame: Frame, lens: Lens) -> np.ndarray:
+                    depth_opacity_range: np.ndarray, view: View, lens: Lens) -> np.ndarray:
     """The blurred ``image`` (H, W, 4) float64, alpha blurred like the colour.
 
     Vectorised over pixels; loops over the integer offsets d with |d| < R_max + 1/2 (the only
     ones a disc can reach). Neighbours outside the image contribute nothing.
     """
     image = np.asarray(image, np.float64)
-    inverse_depth, radius = postfilter_coc(color_weight, depth_opacity_range, frame, lens)
+    inverse_depth, radius = postfilter_coc(color_weight, depth_opacity_range, view, lens)
     h, w = radius.shape
     window = float(radius.max())
     reach2 = (window + 0.5) ** 2

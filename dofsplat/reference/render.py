@@ -5,8 +5,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dofsplat.constants import EMPTY_DEPTH
-from dofsplat.frame import Frame
-from dofsplat.pipeline import draw_list, layer_budget, method_frames, unbounded_last_layer
+from dofsplat.pipeline import draw_list, layer_budget, method_views, unbounded_last_layer
 from dofsplat.reference.passes import (
     accumulation_pass,
     rasterize,
@@ -17,6 +16,7 @@ from dofsplat.reference.postfilter import postfilter_pass
 from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
 from dofsplat.scene import Scene
 from dofsplat.splats import SplatSet, scene_splats
+from dofsplat.view import View
 
 
 @dataclass
@@ -30,48 +30,48 @@ class ReferenceView:
     image: np.ndarray | None = None  # (H, W, 4), GL orientation
 
 
-def screen_splats(splat_set: SplatSet, frame: Frame) -> ScreenSplats:
+def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
     """The setup stage for the records the view draws (its draw list), model by model."""
-    draw = draw_list(splat_set, frame)
+    draw = draw_list(splat_set, view)
     parts = [
         splat_setup(
             splat_set.splats[draw.indices[r.first : r.first + r.count]],
-            frame,
+            view,
             Material(r.model.two_sided, r.model.specular, r.model.shininess),
         )
         for r in draw.ranges
     ]
-    return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], frame)
+    return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], view)
 
 
-def render_view(scene: Scene, splat_set: SplatSet, frame: Frame) -> ReferenceView:
+def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
     """One view through the layer loop: peel until the budget is spent or a layer is empty."""
-    screen = screen_splats(splat_set, frame)
-    view = ReferenceView(screen)
-    frags = rasterize(screen, frame)
+    screen = screen_splats(splat_set, view)
+    stages = ReferenceView(screen)
+    frags = rasterize(screen, view)
     previous = None
-    budget = layer_budget(scene, frame.blurred)
-    unbounded = unbounded_last_layer(scene, frame.blurred)
+    budget = layer_budget(scene, view.blurred)
+    unbounded = unbounded_last_layer(scene, view.blurred)
     for i in range(budget):
         if unbounded and i == budget - 1:  # every fragment the layers before did not take
-            depth = np.full((frame.height, frame.width), EMPTY_DEPTH)
+            depth = np.full((view.height, view.width), EMPTY_DEPTH)
         else:
-            depth = visibility_pass(frags, frame, previous, bound_by_discs_only=budget == 1)
+            depth = visibility_pass(frags, view, previous, bound_by_discs_only=budget == 1)
             if np.all(depth >= EMPTY_DEPTH):
                 break
-        cw, dor = accumulation_pass(frags, screen, frame, previous, depth)
-        view.layer_depths.append(depth)
-        view.color_weights.append(cw)
-        view.depth_opacity_ranges.append(dor)
+        cw, dor = accumulation_pass(frags, screen, view, previous, depth)
+        stages.layer_depths.append(depth)
+        stages.color_weights.append(cw)
+        stages.depth_opacity_ranges.append(dor)
         previous = depth
-    view.image = resolve_pass(
-        view.color_weights,
-        view.depth_opacity_ranges,
-        frame,
+    stages.image = resolve_pass(
+        stages.color_weights,
+        stages.depth_opacity_ranges,
+        view,
         np.asarray(scene.render.background),
         single_layer_resolve=budget == 1,
     )
-    return view
+    return stages
 
 
 def render_reference(scene: Scene, method: str | None = None, samples: int | None = None):
@@ -79,13 +79,13 @@ def render_reference(scene: Scene, method: str | None = None, samples: int | Non
     method = method or scene.render.method
     samples = samples or scene.render.samples
     splat_set = scene_splats(scene)
-    frames = method_frames(scene, splat_set.anchor, method, samples)
+    views = method_views(scene, splat_set.anchor, method, samples)
     if method == "postfilter":
-        view = render_view(scene, splat_set, frames[0])
-        image = view.image
-        if view.color_weights:  # an empty view is the background, which a blur leaves as it is
-            image = postfilter_pass(image, view.color_weights[0], view.depth_opacity_ranges[0],
-                                    frames[0], scene.lens)
+        pinhole = render_view(scene, splat_set, views[0])
+        image = pinhole.image
+        if pinhole.color_weights:  # an empty view is the background, which a blur leaves as is
+            image = postfilter_pass(image, pinhole.color_weights[0],
+                                    pinhole.depth_opacity_ranges[0], views[0], scene.lens)
         return np.flipud(image).astype(np.float32)
-    image = np.mean([render_view(scene, splat_set, f).image for f in frames], axis=0)
+    image = np.mean([render_view(scene, splat_set, v).image for v in views], axis=0)
     return np.flipud(image).astype(np.float32)

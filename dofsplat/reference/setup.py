@@ -20,7 +20,7 @@ from dofsplat.constants import (
     RANGE_TAN_FACTOR,
     SIGMA_PER_RADIUS,
 )
-from dofsplat.frame import Frame
+from dofsplat.view import View
 
 
 @dataclass(frozen=True)
@@ -72,15 +72,15 @@ def _normalize(v: np.ndarray) -> np.ndarray:
     return np.where(length > 0, v / np.where(length > 0, length, 1.0), 0.0)
 
 
-def shade(splats: np.ndarray, normal: np.ndarray, to_eye: np.ndarray, frame: Frame,
+def shade(splats: np.ndarray, normal: np.ndarray, to_eye: np.ndarray, view: View,
           material: Material) -> np.ndarray:
     """Per-surfel Phong (or the colour as is for unlit), as in splat.vert's shade()."""
     color = splats["color"].astype(np.float64)
-    if frame.shading == 0:
+    if view.shading == 0:
         return color
     position = splats["position"].astype(np.float64)
-    out = frame.ambient * color
-    for vector, light_color in zip(frame.light_vector, frame.light_color, strict=True):
+    out = view.ambient * color
+    for vector, light_color in zip(view.light_vector, view.light_color, strict=True):
         if not light_color.any():
             continue
         if vector[3] > 0.5:
@@ -97,14 +97,14 @@ def shade(splats: np.ndarray, normal: np.ndarray, to_eye: np.ndarray, frame: Fra
 
 
 def kernel_shape(vxx: np.ndarray, vxy: np.ndarray, vyy: np.ndarray, coc_px: np.ndarray,
-                 lod_blur_px2: np.ndarray, frame: Frame):
+                 lod_blur_px2: np.ndarray, view: View):
     """The blurred kernel's shape (Vxx, Vxy, Vyy) and its disc radius in kernel sigmas b, from
     the un-blurred footprint V0 and the CoC radius (px), as splat.vert's kernel_shape(): the
     Gaussian kernel adds (kappa R)^2 less a coarse node's own blur (b = 0); the disc kernel is
     the affine image of the isotropic disc (*) Gaussian with V0's second moment plus R^2/4 and
     b = R / sqrt(tr(V0) / 2)."""
-    if not frame.disc_kernel:
-        dof = np.maximum((frame.kappa * coc_px) ** 2 - lod_blur_px2, 0.0)
+    if not view.disc_kernel:
+        dof = np.maximum((view.kappa * coc_px) ** 2 - lod_blur_px2, 0.0)
         return vxx + dof, vxy, vyy + dof, np.zeros_like(coc_px)
     disc = coc_px > 0
     edge_variance = np.maximum(0.5 * (vxx + vyy), 1e-30)
@@ -115,13 +115,13 @@ def kernel_shape(vxx: np.ndarray, vxy: np.ndarray, vyy: np.ndarray, coc_px: np.n
 
 
 def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
-                     coc_px: np.ndarray, mean_variance: np.ndarray, frame: Frame) -> np.ndarray:
+                     coc_px: np.ndarray, mean_variance: np.ndarray, view: View) -> np.ndarray:
     """The lens-shear weight slope of each splat, as splat.vert's coc_weight_slope()."""
     n_dot_p = np.sum(eye_normal * eye, axis=1)
     ok = (coc_px > 0) & (np.abs(n_dot_p) >= 1e-12 * np.linalg.norm(eye, axis=1))
     safe = np.where(ok, n_dot_p, 1.0)
-    grad = (frame.coc_per_inverse_depth * np.sign(1.0 / z - frame.inverse_focus) / (
-        frame.eta * safe))[:, None] * eye_normal[:, :2]
+    grad = (view.coc_per_inverse_depth * np.sign(1.0 / z - view.inverse_focus) / (
+        view.eta * safe))[:, None] * eye_normal[:, :2]
     steep = np.linalg.norm(grad, axis=1)
     grad *= np.where(steep > COC_SLOPE_LIMIT, COC_SLOPE_LIMIT / np.maximum(steep, 1e-300), 1.0)[
         :, None]
@@ -129,36 +129,36 @@ def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
     return np.where(ok[:, None], slope, 0.0)
 
 
-def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material()) -> ScreenSplats:
+def splat_setup(splats: np.ndarray, view: View, material: Material = Material()) -> ScreenSplats:
     """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
     position = splats["position"].astype(np.float64)
     axis_u = splats["axis_u"].astype(np.float64)
     axis_v = splats["axis_v"].astype(np.float64)
-    m = frame.view_from_local
+    m = view.view_from_local
     eye = _rows(m[:3, :3], position) + m[:3, 3]
     eu = _rows(m[:3, :3], axis_u)
     ev = _rows(m[:3, :3], axis_v)
     z = -eye[:, 2]
-    zc = np.maximum(z, frame.near)
+    zc = np.maximum(z, view.near)
 
     normal = np.cross(axis_u, axis_v)
     normal_len = np.linalg.norm(normal, axis=1, keepdims=True)
     normal = np.where(normal_len > 0, normal / np.where(normal_len > 0, normal_len, 1), [0, 0, 1])
-    to_eye = _normalize(frame.eye_local - position)
+    to_eye = _normalize(view.eye_local - position)
     facing = np.sum(normal * to_eye, axis=1)
     if material.two_sided:
         flip = facing < 0
         normal[flip] *= -1
         facing = np.abs(facing)
-    visible = (z >= frame.near) & (z <= frame.far) & (facing >= 0)
+    visible = (z >= view.near) & (z <= view.far) & (facing >= 0)
 
     # J: tangent (sigma units) -> pixels, the projection linearised at the centre.
-    scale = frame.eta / zc
+    scale = view.eta / zc
     jxu = scale * (eu[:, 0] + eye[:, 0] / zc * eu[:, 2])
     jyu = scale * (eu[:, 1] + eye[:, 1] / zc * eu[:, 2])
     jxv = scale * (ev[:, 0] + eye[:, 0] / zc * ev[:, 2])
     jyv = scale * (ev[:, 1] + eye[:, 1] / zc * ev[:, 2])
-    coc_px = frame.coc_per_inverse_depth * np.abs(1.0 / zc - frame.inverse_focus)
+    coc_px = view.coc_per_inverse_depth * np.abs(1.0 / zc - view.inverse_focus)
     # LOD residual: lambda_max of J J^T for unit tangents times the node's LOD variance.
     len_u = np.maximum(np.linalg.norm(eu, axis=1), 1e-30)
     len_v = np.maximum(np.linalg.norm(ev, axis=1), 1e-30)
@@ -168,12 +168,12 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     half_trace = 0.5 * (a + d)
     lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
     lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
-    v0xx = jxu**2 + jxv**2 + frame.prefilter_variance
-    v0yy = jyu**2 + jyv**2 + frame.prefilter_variance
+    v0xx = jxu**2 + jxv**2 + view.prefilter_variance
+    v0yy = jyu**2 + jyv**2 + view.prefilter_variance
     vxx, vxy, vyy, disc_sigmas = kernel_shape(
-        v0xx, jxu * jyu + jxv * jyv, v0yy, coc_px, lod_variance * lambda_max, frame)
+        v0xx, jxu * jyu + jxv * jyv, v0yy, coc_px, lod_variance * lambda_max, view)
     weight_slope = coc_weight_slope(eye, _rows(m[:3, :3], normal), zc, coc_px, 0.5 * (v0xx + v0yy),
-                             frame)
+                             view)
     det_v = vxx * vyy - vxy**2
     visible &= det_v > 0
     safe_det = np.where(det_v > 0, det_v, 1.0)
@@ -183,8 +183,8 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
     area = splats["area"][:, 0].astype(np.float64)
     amplitude = area * det_j_unit / (2 * np.pi * np.sqrt(safe_det) * KERNEL_TRUNCATED_MASS)
 
-    viewport = np.array([frame.width, frame.height], np.float64)
-    center = 0.5 * viewport + frame.eta * (eye[:, :2] / zc[:, None] + frame.lens_shift)
+    viewport = np.array([view.width, view.height], np.float64)
+    center = 0.5 * viewport + view.eta * (eye[:, :2] / zc[:, None] + view.lens_shift)
     half = np.minimum(
         (disc_sigmas + KERNEL_CUTOFF_SIGMA)[:, None] * np.sqrt(np.stack([vxx, vyy], axis=1)),
         MAX_BOUND_VIEWPORTS * viewport,
@@ -193,14 +193,14 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
 
     extent = np.maximum(np.linalg.norm(axis_u, axis=1), np.linalg.norm(axis_v, axis=1))
     extent = extent / SIGMA_PER_RADIUS + (
-        RANGE_FRINGE_SIGMAS * np.sqrt(frame.prefilter_variance) * zc / frame.eta
+        RANGE_FRINGE_SIGMAS * np.sqrt(view.prefilter_variance) * zc / view.eta
     )
     cos_theta = np.maximum(facing, 1e-6)
     tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
     angle_factor = np.clip(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII)
-    coc_extent = coc_px * zc / frame.eta
-    depth_range = frame.depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent)
-    merge_range = frame.depth_range_scale * angle_factor * (extent + coc_extent)
+    coc_extent = coc_px * zc / view.eta
+    depth_range = view.depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent)
+    merge_range = view.depth_range_scale * angle_factor * (extent + coc_extent)
 
     return ScreenSplats(
         center_px=center,
@@ -208,7 +208,7 @@ def splat_setup(splats: np.ndarray, frame: Frame, material: Material = Material(
         conic=np.stack([vyy, -vxy, vxx], axis=1) / safe_det[:, None],
         amplitude=amplitude,
         half_extent_px=half,
-        color=shade(splats, normal, to_eye, frame, material),
+        color=shade(splats, normal, to_eye, view, material),
         opacity=splats["opacity"][:, 0].astype(np.float64),
         view_depth=z,
         depth_range=depth_range,

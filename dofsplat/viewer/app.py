@@ -233,7 +233,7 @@ class Viewer:
             self._key = key
             self._accum = None
             if progressive:
-                frames = self.renderer.frames(scene, "accum", scene.render.samples)
+                frames = self.renderer.views(scene, "accum", scene.render.samples)
                 eyes = np.array([f.eye_local for f in frames])  # the eye moves across the lens
                 offsets = eyes - eyes.mean(axis=0)
                 self._accum = {"frames": frames, "order": _spread_order(offsets), "count": 0,
@@ -347,7 +347,7 @@ class Viewer:
         pinhole = apply_overrides(scene, aperture_radius=0.0)
         pinhole = dataclasses.replace(pinhole, render=dataclasses.replace(pinhole.render,
                                                                           layers=1))
-        frame = self.renderer.frames(pinhole, "postfilter")[0]  # the pinhole centre view
+        frame = self.renderer.views(pinhole, "postfilter")[0]  # the pinhole centre view
         layers = self.renderer.view_layers(pinhole, frame)
         self._key = None  # the view's index buffer now holds level 0: render afresh next
         if not layers.color_weights:

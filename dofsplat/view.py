@@ -1,6 +1,6 @@
 """Per-view parameters shared by the GL passes and their NumPy twins.
 
-A ``Frame`` is one pinhole view of the scene: the camera, or one lens sample of method "accum"
+A ``View`` is one pinhole view of the scene: the camera, or one lens sample of method "accum"
 (the eye moved across the lens, the frustum sheared so that the focus plane stays fixed). The
 fast DOF method renders the centre view with the CoC blur switched on.
 
@@ -18,7 +18,7 @@ from dofsplat.scene import SHADINGS, Scene
 
 
 @dataclass(frozen=True)
-class Frame:
+class View:
     width: int
     height: int
     eta: float  # focal length in pixels
@@ -50,13 +50,13 @@ class Frame:
         return self.coc_per_inverse_depth > 0.0
 
 
-def make_frame(
+def make_view(
     scene: Scene,
     anchor: np.ndarray,
     lens_offset: tuple[float, float] = (0.0, 0.0),
     *,
     with_coc: bool | None = None,
-) -> Frame:
+) -> View:
     """The view of ``scene`` from the lens point ``lens_offset`` (scene units, camera x and y).
 
     ``with_coc`` (default: for the lens centre only) switches the per-splat CoC blur on.
@@ -65,15 +65,15 @@ def make_frame(
     offset = np.asarray(lens_offset, np.float64)
     if with_coc is None:
         with_coc = not offset.any()
-    view = cam.view_matrix()
+    camera_from_world = cam.view_matrix()
     shift = np.eye(4)
     shift[:2, 3] = -offset
     translate_anchor = np.eye(4)
     translate_anchor[:3, 3] = anchor
-    view_from_local = shift @ view @ translate_anchor
-    eye_world = np.linalg.inv(shift @ view)[:3, 3]
+    view_from_local = shift @ camera_from_world @ translate_anchor
+    eye_world = np.linalg.inv(shift @ camera_from_world)[:3, 3]
     vectors, colors = _lights_local(scene, anchor)
-    return Frame(
+    return View(
         width=cam.width,
         height=cam.height,
         eta=cam.eta,
