@@ -19,6 +19,12 @@ KERNEL_TRUNCATED_MASS = 1.0 - math.exp(-0.5 * KERNEL_CUTOFF_SIGMA**2)
 # --- CoC kernel (render.kernel; dofsplat.disc_profile) -------------------------------------
 #: The CoC blur kernels: "disc" convolves each splat's EWA Gaussian with the lens's uniform disc
 #: of radius R (its own point spread); "gaussian" adds the disc's variance (kappa R)^2 instead.
+#: The table is within 1.2 % of the exact profile's peak, its mass within 0.2 % of the
+#: Gaussian's. An anisotropic footprint (its shape (V0 + R^2/4 I) / (1 + b^2/4), docs/design-
+#: notes.md) elongated 3:1 to 11:1 misplaces 2-23 % of the energy where R is 1-32x the long axis,
+#: at or below the variance-matched Gaussian's 2-46 % in every case measured (L1 against a
+#: numerical convolution on a 0.1-0.25 px grid); a blurred point's energy inside R - 1 is within
+#: 5 % of accum's, where the Gaussian puts 7 % too much there.
 KERNELS = ("disc", "gaussian")
 #: The disc kernel's radial profile is tabulated up to a CoC radius of this many kernel sigmas
 #: (beyond, a closed form is within 0.1 % of it) ...
@@ -30,7 +36,10 @@ DISC_PROFILE_STEP = 1.0 / 16.0
 #: already hard); keeps the kernel's shape finite when a footprint's sigma is ~0 (prefilter 0).
 DISC_RADIUS_SIGMAS_LIMIT = 1e4
 #: Largest CoC slope |grad R| (px per px) of the lens-shear weight (splat.vert): beyond it the
-#: linearised lens shear folds over; a floor seen at grazing angles reaches ~1-2.
+#: linearised lens shear folds over; a floor seen at grazing angles reaches ~1-2. The weight
+#: itself (docs/design-notes.md): a floor alone at a 32 px CoC against accum 256 went from 28.3
+#: to 41.4 dB (47.2 without LOD), its coverage from 1.32 to 1.00 +- 0.05; the default scene from
+#: 28.3 to 32.5 dB.
 COC_SLOPE_LIMIT = 4.0
 #: Texture unit of the profile table in the accumulation pass (past the layer bounds').
 DISC_PROFILE_UNIT = 8
@@ -74,7 +83,8 @@ MAX_LAYERS = 8
 #: accumulated but bounds nothing. With the whole 3-sigma tail bounding, the faint fringe of a
 #: surface in front (weights ~1e-3) set the bound at an in-focus limb and pushed the surface
 #: proper into the next layer with the backdrop, which drew a dark outline along silhouettes
-#: (igea pinhole frame vs 4x4 supersampled: 40.5 dB, 43.3 at 1.5 sigmas, 42.7 at 2).
+#: (igea pinhole frame vs 4x4 supersampled: 40.5 dB, 43.3 at 1.5 sigmas, 42.7 at 2, its
+#: silhouette band 28.5 -> 30.3 dB at 2; the default scene unchanged at 2, its band -0.1 dB at 1.5).
 LAYER_BOUND_SIGMA = 2.0
 #: Layers accumulated by one draw (two colour targets each; GL 4.3 guarantees 8 draw buffers).
 LAYERS_PER_PASS = 4
@@ -84,8 +94,14 @@ DEFAULT_LAYER_CAP = 4
 #: silhouette's anti-aliasing fringe is a layer of partial coverage over the surface behind it.
 #: One layer (the classic EWA resolve, render.layers = 1) has to take a pixel with coverage
 #: >= OPAQUE_COVERAGE as opaque, which puts every silhouette ~0.8 px outside the true edge and
-#: makes a sub-pixel feature up to 4x too bright (README "Where we depart"). The second layer
-#: takes every fragment behind the first (dofsplat.pipeline.unbounded_last_layer).
+#: makes a sub-pixel feature up to 4x too bright (a blurred 4 mm patch: accum 0.80 of its light
+#: against the fast method's 0.20 with one-layer lens views, 0.20 against 0.20 with two). The
+#: second layer takes every fragment behind the first (dofsplat.pipeline.unbounded_last_layer); a
+#: bounded second layer gave the same silhouette band (28.2 dB against a 4x4 supersampled
+#: pinhole render) at 1.25x the time. Against fe7cb23's one layer: the fast method vs this
+#: silhouette-true accum at a 2 px CoC on the default scene 32.9 -> 42.7 dB; the 400x300 default
+#: pinhole frame 202-207 -> 283-300 ms (llvmpipe), its silhouette band 23.1 -> 28.2 dB and the
+#: whole frame 31.7 -> 37.0 dB against the supersampled render.
 PINHOLE_LAYERS = 2
 #: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
 EMPTY_COVERAGE = 1e-4
@@ -108,6 +124,9 @@ LAYER_MERGE_RANGES = 0.5
 #: ... and when their coverages add up to at most 1 plus this: pieces of one surface split over
 #: layers sum to about its coverage (1 inside, within the area weights' ripple), while two
 #: surfaces that each cover the pixel, one behind the other, sum to about 2 (occlusion).
+#: Default scene vs accum 256 (before the lens-shear weight), CoC 2 / 8 / 32 px: without the
+#: coverage test 42.9 / 36.1 / 28.6 dB, with it 43.5 / 38.3 / 28.3 dB; a slack of 0.1 or 0.5
+#: instead of 0.25 lost 0.5-1.5 dB.
 MERGE_COVERAGE_SLACK = 0.25
 
 # --- Level of detail -------------------------------------------------------------------------

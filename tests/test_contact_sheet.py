@@ -1,4 +1,4 @@
-"""tools/contact_sheet.py, the README's contact sheet: a command with options and one-line
+"""tools/contact_sheet.py, the contact sheet of docs/inputs.md: a command with options and one-line
 errors, a PNG of labelled tiles, scenes that cannot load left out with a note."""
 
 import subprocess
@@ -78,6 +78,6 @@ def test_every_curated_scene_is_on_the_sheet_and_in_the_readme():
         sys.path.remove(str(TOOL.parent))
     curated = sorted(p.stem for p in (REPO / "scenes").glob("*.toml"))
     assert sorted(contact_sheet.SCENES) == curated
-    readme = (REPO / "README.md").read_text()
+    readme = (REPO / "docs" / "inputs.md").read_text()
     for name in curated:
         assert f"| `{name}.toml` |" in readme, name

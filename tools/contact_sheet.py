@@ -1,4 +1,4 @@
-"""The README's contact sheet: every curated scene of scenes/ rendered as it is, side by side.
+"""The contact sheet of docs/inputs.md: every curated scene of scenes/ rendered as it is.
 
     python tools/contact_sheet.py [SCENE ...] [-o OUT.png] [--scenes-dir DIR]
 
@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="contact_sheet.py",
         description="Render the curated scenes as they are and lay them out, labelled, in one "
-                    "PNG (the README's docs/contact_sheet.png).")
+                    "PNG (docs/contact_sheet.png, shown in docs/inputs.md).")
     parser.add_argument("scenes", nargs="*", metavar="SCENE",
                         help=f"scene names in the scenes folder (default: {' '.join(SCENES)})")
     parser.add_argument("-o", "--output", type=Path, default=REPO / "docs" / "contact_sheet.png",
