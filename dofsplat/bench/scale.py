@@ -190,7 +190,7 @@ def report(result: dict[str, Any]) -> str:
 
 
 def plot_result(result: dict[str, Any], path: Path) -> Path:
-    """View time (log-log) against surfel count and against pixel count, with peak memory."""
+    """Frame time (log-log) against surfel count and against pixel count, with peak memory."""
     plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
