@@ -203,8 +203,9 @@ def ply_data(path: Path, capture: Capture, layout: str) -> PlyData:
     fields = [*POSITION_FIELDS, *NORMAL_FIELDS, *DC_FIELDS, *rest_fields, OPACITY_FIELD,
               *scale_fields, *ROTATION_FIELDS]
     out = np.zeros(len(capture), dtype=[(name, "<f4") for name in fields])
-    for axis, name in enumerate(POSITION_FIELDS):
-        out[name] = capture.position[:, axis]
+    with np.errstate(over="ignore"):  # what float32 cannot hold is refused by the caller
+        for axis, name in enumerate(POSITION_FIELDS):
+            out[name] = capture.position[:, axis]
     for channel, name in enumerate(DC_FIELDS):
         out[name] = capture.sh[:, 0, channel]
     rest = capture.sh[:, 1:, :].transpose(0, 2, 1).reshape(len(capture), -1)  # channel-major

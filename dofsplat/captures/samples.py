@@ -37,7 +37,8 @@ FLOOR_COLORS = ((0.85, 0.85, 0.82), (0.22, 0.22, 0.25))
 SPHERE_CENTRE = (-0.55, 0.5, 0.1)
 SPHERE_RADIUS = 0.5
 SPHERE_COLOR = (0.80, 0.32, 0.25)
-#: Cube resting on the floor, turned BOX_YAW about +y, with a solid 3-D checker of BOX_CELL.
+#: Cube resting on the floor (its bottom face left out), turned BOX_YAW about +y, with a solid
+#: 3-D checker of BOX_CELL.
 BOX_CENTRE = (0.6, 0.3, -0.3)
 BOX_HALF_SIZE = 0.3
 BOX_YAW = math.radians(30)
@@ -97,11 +98,14 @@ def _sphere(rng: np.random.Generator, spacing: float) -> tuple[np.ndarray, ...]:
 
 
 def _box(rng: np.random.Generator, spacing: float) -> tuple[np.ndarray, ...]:
-    """Six jittered faces in the box's frame (u × v = the outward normal), then turned."""
+    """Five jittered faces in the box's frame (u × v = the outward normal), then turned; the
+    bottom one, hidden on the floor, is left out as a capture would have it."""
     positions, normals = [], []
     axes = np.eye(3)
     for a in range(3):
         for sign in (1.0, -1.0):
+            if a == 1 and sign < 0:
+                continue
             u, v = axes[(a + 1) % 3], axes[(a + 2) % 3]
             if sign < 0:
                 u, v = v, u
@@ -120,7 +124,7 @@ def make_sample_capture(seed: int = SAMPLE_SEED, splats: int = SAMPLE_SPLATS) ->
     """The sample scene as a degree-1 3DGS capture of about ``splats`` flat Gaussians."""
     rng = np.random.default_rng(seed)
     area = (4 * FLOOR_HALF_SIZE**2 + 4 * math.pi * SPHERE_RADIUS**2
-            + 6 * (2 * BOX_HALF_SIZE) ** 2)
+            + 5 * (2 * BOX_HALF_SIZE) ** 2)
     spacing = math.sqrt(area / splats)
     parts = [surface(rng, spacing) for surface in (_floor, _sphere, _box)]
     position, normal, base_color = (np.concatenate(p) for p in zip(*parts, strict=True))

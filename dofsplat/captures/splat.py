@@ -73,8 +73,9 @@ def splat_records(capture: Capture) -> np.ndarray:
     """``capture`` as ``.splat`` records: positions and scales in float32, the degree-0 display
     colour and the opacity in 1/255 steps, the quaternion in 1/128 steps."""
     records = np.empty(len(capture), dtype=SPLAT_RECORD)
-    records["position"] = capture.position
-    records["scale"] = capture.scale
+    with np.errstate(over="ignore"):  # what float32 cannot hold is refused by the caller
+        records["position"] = capture.position
+        records["scale"] = capture.scale
     color = SH_COLOR_OFFSET + SH_C0 * capture.sh[:, 0, :].astype(np.float64)
     records["color"][:, :3] = _to_bytes(color, COLOR_STEP)
     records["color"][:, 3] = _to_bytes(capture.opacity, COLOR_STEP)
