@@ -385,11 +385,15 @@ def test_f_rest_numbering_gap(tmp_path):
     expect_error(write_vertices(tmp_path / "gap.ply", columns), "field 'f_rest_4'", "missing")
 
 
-def test_truncated_binary_ply(tmp_path):
+def test_truncated_plys(tmp_path):
     path = write_capture(tmp_path / "cut.ply", random_capture(100, 1))
     data = path.read_bytes()
     path.write_bytes(data[: len(data) - 250])  # 104-byte rows: row 97 is the first cut short
     expect_error(path, "truncated", "row 97")
+    text = write_vertices(tmp_path / "cut_text.ply", gaussian_columns(n=6), text=True)
+    lines = text.read_bytes().splitlines(keepends=True)
+    text.write_bytes(b"".join(lines[:-2]))  # the last two rows gone
+    expect_error(text, "truncated", "row 4")
 
 
 def test_truncated_splat(tmp_path):

@@ -34,8 +34,6 @@ def read_capture(path: str | os.PathLike) -> Capture:
     if suffix not in CAPTURE_SUFFIXES:
         raise input_error(path, f"unknown capture file extension '{path.suffix}' "
                           f"(known: {' '.join(CAPTURE_SUFFIXES)})")
-    if path.stat().st_size == 0:
-        raise input_error(path, "empty file: no splats")
     return read_splat(path) if suffix == SPLAT_SUFFIX else read_capture_ply(path)
 
 

@@ -136,6 +136,8 @@ def read_capture_ply(path: Path) -> Capture:
     unreadable, truncated or empty file, the compressed layout, missing properties, list
     properties, f_rest counts that are no degree, NaN/Inf, log-scales whose exp overflows and
     zero quaternions."""
+    if path.stat().st_size == 0:  # plyfile would only say that the header does not parse
+        raise input_error(path, "empty file: no splats")
     ply = _load(path)
     if "vertex" not in [el.name for el in ply.elements]:
         raise input_error(path, "no 'vertex' element: not a capture PLY", field="vertex")
