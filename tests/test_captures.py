@@ -29,6 +29,7 @@ from dofsplat.captures.sh import (
     sh_to_display_color,
 )
 from dofsplat.captures.splat import COLOR_STEP, QUATERNION_STEP
+from dofsplat.captures.transform import transform_capture
 from dofsplat.errors import DofsplatError
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.ply import srgb_to_linear, write_surfel_ply
@@ -488,3 +489,25 @@ def test_sample_is_flat_anisotropic_view_dependent_and_mostly_opaque():
     np.testing.assert_allclose(head_on - grazing, np.tile(SH_C1 * np.array((0.2, 0.17, 0.12)),
                                                           (floor.sum(), 1)), atol=1e-6)
     assert np.array_equal(make_sample_capture().sh, capture.sh)  # deterministic
+
+
+# --- placing a capture ---------------------------------------------------------------------------
+
+
+def test_transform_turns_geometry_and_view_dependent_colour():
+    capture = random_capture(200, 3, seed=9)
+    angle = 0.7
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    r = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k  # Rodrigues
+    placed = transform_capture(capture, r, scale=2.5, translate=(1.0, -2.0, 3.0))
+    np.testing.assert_allclose(placed.position, 2.5 * capture.position @ r.T + (1, -2, 3))
+    np.testing.assert_allclose(placed.covariance(),
+                               6.25 * r @ capture.covariance() @ r.T, rtol=1e-9, atol=1e-15)
+    eye = np.array([0.3, 4.0, -1.0])
+    world_eye = 2.5 * r @ eye + (1, -2, 3)
+    before = sh_to_display_color(capture.sh, capture.position - eye)
+    after = sh_to_display_color(placed.sh, placed.position - world_eye)
+    np.testing.assert_allclose(after, before, atol=2e-6)  # the coefficients are float32
+    with pytest.raises(ValueError, match="proper rotation"):
+        transform_capture(capture, np.diag([1.0, 1.0, -1.0]))
