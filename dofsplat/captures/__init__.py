@@ -3,9 +3,10 @@ the data a capture holds, beside :mod:`dofsplat.surfels` for scanned surfels.
 
 The flow: :mod:`dofsplat.captures.files` reads a file (PLY layouts in
 :mod:`dofsplat.captures.ply`, 32-byte records in :mod:`dofsplat.captures.splat`) into a
-:class:`Capture`; :mod:`dofsplat.captures.sh` turns its spherical harmonics into display colours
-for a view; :func:`display_to_linear` decodes those for the linear pipeline;
-:mod:`dofsplat.captures.samples` writes procedural sample captures.
+:class:`Capture`; :mod:`dofsplat.captures.transform` places it in a scene;
+:mod:`dofsplat.captures.sh` turns its spherical harmonics into display colours for a view;
+:func:`display_to_linear` decodes those for the linear pipeline; :mod:`dofsplat.captures.samples`
+writes procedural sample captures.
 """
 
 from dataclasses import dataclass

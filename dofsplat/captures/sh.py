@@ -65,13 +65,17 @@ def sh_basis(directions: np.ndarray, degree: int) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length; a zero row becomes +z rather than a NaN."""
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    return np.where(length > 0, vectors / np.where(length > 0, length, 1.0), (0.0, 0.0, 1.0))
+
+
 def view_directions(position: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """(N, 3) unit directions from the eye to each splat, the direction SH colours are
-    evaluated in (positions and eye in the capture's own frame: rotate a placed model's view
-    directions back into it). A splat at the eye gets +z rather than a NaN."""
-    d = np.asarray(position, np.float64) - np.asarray(eye, np.float64)
-    length = np.linalg.norm(d, axis=-1, keepdims=True)
-    return np.where(length > 0, d / np.where(length > 0, length, 1.0), (0.0, 0.0, 1.0))
+    """(N, 3) unit directions from the eye to each splat, the directions SH colours are
+    evaluated along (in the frame of the coefficients: the world's for a capture placed by
+    :func:`dofsplat.captures.transform.transform_capture`). A splat at the eye gets +z."""
+    return _unit(np.asarray(position, np.float64) - np.asarray(eye, np.float64))
 
 
 def sh_to_display_color(sh: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -81,6 +85,6 @@ def sh_to_display_color(sh: np.ndarray, directions: np.ndarray) -> np.ndarray:
     sh = np.asarray(sh)
     degree = sh_degree(sh.shape[1])
     d = np.broadcast_to(np.asarray(directions, np.float64), (sh.shape[0], 3))
-    basis = sh_basis(view_directions(d, np.zeros(3)), degree)
+    basis = sh_basis(_unit(d), degree)
     color = np.einsum("nk,nkc->nc", basis, sh.astype(np.float64)) + SH_COLOR_OFFSET
     return np.maximum(color, 0.0)

@@ -13,7 +13,7 @@ import numpy as np
 
 from dofsplat.captures import Capture
 from dofsplat.captures.rotation import matrix_to_quaternion, quaternion_to_matrix
-from dofsplat.captures.sh import sh_basis
+from dofsplat.captures.sh import sh_basis, sh_degree
 
 #: Directions the per-degree rotation matrices are fitted on: a Fibonacci sphere of 64 points
 #: (at degree 3, 7 unknowns per row: amply determined).
@@ -32,8 +32,7 @@ def rotate_sh(sh: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """Coefficients (N, K, 3) of colours turned by the (3, 3) rotation matrix: the result seen
     along R·d is the original seen along d."""
     sh = np.asarray(sh)
-    count = sh.shape[1]
-    degree = round(np.sqrt(count)) - 1
+    degree = sh_degree(sh.shape[1])
     d = _fit_directions()
     basis = sh_basis(d, degree)  # Y(d)
     turned = sh_basis(d @ np.asarray(rotation, np.float64), degree)  # Y(Rᵀ d), row-wise
