@@ -234,6 +234,11 @@ def test_capture_covariance_subset_concatenate():
                                np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-12)
     same_rotation(matrix_to_quaternion(rotation), capture.rotation, atol=1e-12)
 
+    copied = capture.copy()
+    copied.sh[:] = 0
+    copied.position[:] = 0
+    assert np.any(capture.sh != 0) and np.any(capture.position != 0)
+
     part = capture.subset(np.arange(10))
     joined = Capture.concatenate([part, random_capture(5, 3)])
     assert (len(joined), joined.degree) == (15, 3)

@@ -66,6 +66,11 @@ class Capture:
         """The spherical-harmonic degree of the colours (0 to 3)."""
         return sh_degree(self.sh.shape[1])
 
+    def copy(self) -> "Capture":
+        """A capture with arrays of its own (a cached capture handed out must stay intact)."""
+        return Capture(self.position.copy(), self.scale.copy(), self.rotation.copy(),
+                       self.opacity.copy(), self.sh.copy(), self.kind)
+
     def subset(self, index: np.ndarray) -> "Capture":
         return Capture(self.position[index], self.scale[index], self.rotation[index],
                        self.opacity[index], self.sh[index], self.kind)
