@@ -17,7 +17,7 @@ void main() {
     float r2 = splat_radius2();
     if (!inside_cutoff(r2)) discard;
     float depth = fragment_view_depth();
-    float near_end = (depth - fs_depth_range) / depth_scale;
+    float near_end = (depth - fs_splat.depth_range) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     int layer = -1;
@@ -25,9 +25,10 @@ void main() {
         if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
     }
     if (layer < 0) discard;  // behind the last layer peeled
-    float rho = fs_amplitude * kernel_profile(r2) * lens_shear_weight();
-    vec4 color_weight = vec4(rho * fs_color, rho);
-    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_opacity, rho * fs_merge_range, rho);
+    float rho = fs_splat.amplitude * kernel_profile(r2) * lens_shear_weight();
+    vec4 color_weight = vec4(rho * fs_splat.color, rho);
+    vec4 depth_opacity_range = vec4(rho * depth, rho * fs_splat.opacity,
+                                    rho * fs_splat.merge_range, rho);
     for (int i = 0; i < LAYERS_PER_PASS; ++i) {
         out_layers[2 * i] = i == layer ? color_weight : vec4(0.0);
         out_layers[2 * i + 1] = i == layer ? depth_opacity_range : vec4(0.0);

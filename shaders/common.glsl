@@ -1,5 +1,6 @@
 // Code shared by every splat stage. Numeric constants (KERNEL_CUTOFF_SIGMA, ...) are not written
 // here: the loader prepends them as #defines from dofsplat/constants.py.
+#include "screen_splat.glsl"
 
 // --- Frame (one pinhole view; a lens sample of method "accum" is also one of these) --------
 uniform mat4 view_from_local;  // local (world minus anchor) -> eye space of this view

@@ -31,23 +31,8 @@ uniform int light_count;
 uniform vec4 light_vector[MAX_LIGHTS];  // w = 1: position (local), w = 0: direction of travel
 uniform vec3 light_color[MAX_LIGHTS];   // colour times intensity
 
-out vec2 vs_center_px;
-out vec3 vs_conic;
-out float vs_amplitude;
-out vec2 vs_half_extent_px;
-out vec3 vs_color;
-out float vs_opacity;
-out float vs_view_depth;
-out float vs_depth_range;
-out float vs_merge_range;
-out vec3 vs_eye_position;
-out vec3 vs_eye_axis_u;
-out vec3 vs_eye_axis_v;
-out vec3 vs_screen_covariance;
-out float vs_coc_radius_px;
-out vec2 vs_coc_weight_slope;
-out float vs_disc_radius_sigmas;
-out float vs_visible;
+out SplatFragmentInputs vs_splat;
+out SplatQuadInputs vs_quad;
 
 vec3 shade(vec3 n, vec3 to_eye) {
     if (shading == 0) return in_color;
@@ -151,17 +136,18 @@ void main() {
     float det_j_unit = sigma_area > 0.0 ? abs(determinant(J)) / sigma_area : 0.0;
     visible = visible && det_v > 0.0;
 
-    vs_center_px = project_px(vec3(eye.xy, -zc));
-    vs_screen_covariance = vec3(V[0][0], V[0][1], V[1][1]);
-    vs_conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
-    vs_amplitude = in_area * det_j_unit / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
-    vs_disc_radius_sigmas = shape.w;
+    vs_splat.center_px = project_px(vec3(eye.xy, -zc));
+    vs_quad.screen_covariance = vec3(V[0][0], V[0][1], V[1][1]);
+    vs_splat.conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
+    vs_splat.amplitude = in_area * det_j_unit
+                       / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
+    vs_splat.disc_radius_sigmas = shape.w;
     vec3 eye_normal = mat3(view_from_local) * normal;
-    vs_coc_weight_slope = coc_weight_slope(eye, eye_normal, zc, coc_px, V0);
-    vs_half_extent_px = min((shape.w + KERNEL_CUTOFF_SIGMA) * sqrt(vec2(V[0][0], V[1][1])),
-                            MAX_BOUND_VIEWPORTS * viewport_px);
-    visible = visible && all(lessThan(abs(vs_center_px - 0.5 * viewport_px),
-                                      0.5 * viewport_px + vs_half_extent_px));
+    vs_splat.coc_weight_slope = coc_weight_slope(eye, eye_normal, zc, coc_px, V0);
+    vs_quad.half_extent_px = min((shape.w + KERNEL_CUTOFF_SIGMA) * sqrt(vec2(V[0][0], V[1][1])),
+                                 MAX_BOUND_VIEWPORTS * viewport_px);
+    visible = visible && all(lessThan(abs(vs_splat.center_px - 0.5 * viewport_px),
+                                      0.5 * viewport_px + vs_quad.half_extent_px));
 
     // Same-surface depth range: the depth a splat spans at its viewing angle, plus the CoC in
     // scene units (a blurred splat must not split from its neighbours into another layer).
@@ -173,17 +159,18 @@ void main() {
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
     float angle_factor = clamp(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII);
     float coc_extent = coc_px * zc / eta;  // the CoC radius in scene units
-    vs_depth_range = depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent);
+    vs_splat.depth_range = depth_range_scale
+                         * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent);
     // Merge range (the resolve's same-surface test): the depths a surface's own blurred
     // contributions to one pixel span, from splats up to a CoC radius away along its slope.
-    vs_merge_range = depth_range_scale * angle_factor * (extent + coc_extent);
+    vs_splat.merge_range = depth_range_scale * angle_factor * (extent + coc_extent);
 
-    vs_color = shade(normal, to_eye);
-    vs_opacity = in_opacity;
-    vs_view_depth = z;
-    vs_eye_position = eye;
-    vs_eye_axis_u = eu;
-    vs_eye_axis_v = ev;
-    vs_coc_radius_px = coc_px;
-    vs_visible = visible ? 1.0 : 0.0;
+    vs_splat.color = shade(normal, to_eye);
+    vs_splat.opacity = in_opacity;
+    vs_splat.view_depth = z;
+    vs_splat.eye_position = eye;
+    vs_splat.eye_axis_u = eu;
+    vs_splat.eye_axis_v = ev;
+    vs_quad.coc_radius_px = coc_px;
+    vs_quad.visible = visible ? 1.0 : 0.0;
 }

@@ -1,17 +1,5 @@
 // The per-fragment half of a splat, shared by the visibility and accumulation passes.
-flat in vec2 fs_center_px;
-flat in vec3 fs_conic;
-flat in float fs_amplitude;
-flat in vec3 fs_color;
-flat in float fs_opacity;
-flat in float fs_view_depth;
-flat in float fs_depth_range;
-flat in float fs_merge_range;
-flat in vec3 fs_eye_position;
-flat in vec3 fs_eye_axis_u;
-flat in vec3 fs_eye_axis_v;
-flat in float fs_disc_radius_sigmas;  // the CoC disc's radius in kernel sigmas (0: Gaussian)
-flat in vec2 fs_coc_weight_slope;     // the lens-shear weight slope (splat.vert), 1/px
+flat in SplatFragmentInputs fs_splat;  // the splat's setup outputs, from splat.geom
 
 uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
 // The disc kernel's profile (dofsplat.disc_profile.disc_profile_table): texel (i, j) holds
@@ -23,25 +11,25 @@ uniform sampler2D previous_layer_depth;  // what earlier layers took (their visi
 
 // Mahalanobis radius^2 of this fragment in its splat's screen Gaussian.
 float splat_radius2() {
-    return mahalanobis2(gl_FragCoord.xy - fs_center_px, fs_conic);
+    return mahalanobis2(gl_FragCoord.xy - fs_splat.center_px, fs_splat.conic);
 }
 
 // The kernel is cut KERNEL_CUTOFF_SIGMA sigmas beyond its CoC disc (the Gaussian's 3 sigmas).
 bool inside_cutoff(float r2) {
-    float reach = fs_disc_radius_sigmas + KERNEL_CUTOFF_SIGMA;
+    float reach = fs_splat.disc_radius_sigmas + KERNEL_CUTOFF_SIGMA;
     return r2 <= reach * reach;
 }
 
 // Within LAYER_BOUND_SIGMA sigmas beyond the CoC disc: the fragments that bound a layer.
 bool bounds_layer(float r2) {
-    float reach = fs_disc_radius_sigmas + LAYER_BOUND_SIGMA;
+    float reach = fs_splat.disc_radius_sigmas + LAYER_BOUND_SIGMA;
     return r2 <= reach * reach;
 }
 
 // Inside the splat's disc as it appears on screen (its radius, SIGMA_PER_RADIUS^-1 sigmas, out
 // to the CoC disc's edge): the surface proper, as opposed to the fringe the prefilter adds.
 bool inside_disc(float r2) {
-    float reach = fs_disc_radius_sigmas + 1.0 / SIGMA_PER_RADIUS;
+    float reach = fs_splat.disc_radius_sigmas + 1.0 / SIGMA_PER_RADIUS;
     return r2 <= reach * reach;
 }
 
@@ -56,14 +44,14 @@ float normal_cdf(float x) {
 
 // The lens-shear weight of this fragment (splat.vert's coc_weight_slope()).
 float lens_shear_weight() {
-    return max(1.0 + dot(gl_FragCoord.xy - fs_center_px, fs_coc_weight_slope), 0.0);
+    return max(1.0 + dot(gl_FragCoord.xy - fs_splat.center_px, fs_splat.coc_weight_slope), 0.0);
 }
 
 // The kernel's value per unit amplitude at Mahalanobis radius^2 r2 (twin:
 // dofsplat.disc_profile.disc_profile): the Gaussian without a disc, the table up to
 // DISC_PROFILE_MAX_SIGMAS, beyond it the normal approximation of the Rice distribution.
 float kernel_profile(float r2) {
-    float b = fs_disc_radius_sigmas;
+    float b = fs_splat.disc_radius_sigmas;
     if (b <= 0.0) return exp(-0.5 * r2);
     if (b > DISC_PROFILE_MAX_SIGMAS) {
         return 2.0 * KERNEL_TRUNCATED_MASS / (b * b) * normal_cdf(b - sqrt(r2 + 1.0));
@@ -77,15 +65,15 @@ float kernel_profile(float r2) {
 // fringe), where the plane extrapolated at a grazing angle could land in front of a nearer object.
 float fragment_view_depth() {
     vec3 ray = pixel_ray(gl_FragCoord.xy);
-    vec3 normal = cross(fs_eye_axis_u, fs_eye_axis_v);
+    vec3 normal = cross(fs_splat.eye_axis_u, fs_splat.eye_axis_v);
     float denom = dot(normal, ray);
-    if (abs(denom) < 1e-12 * dot(normal, normal)) return fs_view_depth;
-    float t = dot(normal, fs_eye_position) / denom;
-    vec3 q = t * ray - fs_eye_position;
-    float u = dot(q, fs_eye_axis_u) / dot(fs_eye_axis_u, fs_eye_axis_u);
-    float v = dot(q, fs_eye_axis_v) / dot(fs_eye_axis_v, fs_eye_axis_v);
+    if (abs(denom) < 1e-12 * dot(normal, normal)) return fs_splat.view_depth;
+    float t = dot(normal, fs_splat.eye_position) / denom;
+    vec3 q = t * ray - fs_splat.eye_position;
+    float u = dot(q, fs_splat.eye_axis_u) / dot(fs_splat.eye_axis_u, fs_splat.eye_axis_u);
+    float v = dot(q, fs_splat.eye_axis_v) / dot(fs_splat.eye_axis_v, fs_splat.eye_axis_v);
     bool inside = t > 0.0 && u * u + v * v <= 1.0 / (SIGMA_PER_RADIUS * SIGMA_PER_RADIUS);
-    return inside ? t : fs_view_depth;
+    return inside ? t : fs_splat.view_depth;
 }
 
 // True where an earlier layer already took this fragment (its near end is inside that layer).

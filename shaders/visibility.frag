@@ -20,7 +20,7 @@ void main() {
     float r2 = splat_radius2();
     if (!(bound_by_discs_only ? inside_disc(r2) : bounds_layer(r2))) discard;
     float depth = fragment_view_depth();
-    if (taken_by_earlier_layer((depth - fs_depth_range) / depth_scale)) discard;
+    if (taken_by_earlier_layer((depth - fs_splat.depth_range) / depth_scale)) discard;
     // Clamped below the clear value: a far end past it (a huge range) still bounds the layer.
-    out_bound = min((depth + fs_depth_range) / depth_scale, LARGEST_BOUND);
+    out_bound = min((depth + fs_splat.depth_range) / depth_scale, LARGEST_BOUND);
 }

@@ -1,15 +1,20 @@
-"""Shader loading: includes, shared #defines, and GLSL errors reported by file and line."""
+"""Shader loading: includes, shared #defines, GLSL errors reported by file and line, and the
+setup outputs declared alike in GLSL and Python."""
+
+import re
 
 import pytest
 
 from dofsplat.constants import GLSL_DEFINES
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import shaders
+from dofsplat.gl.passes import SETUP_STRUCT_VARIABLES
+from dofsplat.screen_splats import SETUP_OUTPUTS, SETUP_STRUCTS
 
 
 def test_includes_expand_and_constants_are_defined():
     source, files = shaders.assemble("visibility.frag", {"PEEL": 1})
-    assert files == ["visibility.frag", "common.glsl", "splat_fragment.glsl"]
+    assert files == ["visibility.frag", "common.glsl", "screen_splat.glsl", "splat_fragment.glsl"]
     assert source.startswith(shaders.GLSL_VERSION)
     for name in GLSL_DEFINES:
         assert f"#define {name} " in source
@@ -37,3 +42,23 @@ def test_include_cycle_is_an_error(monkeypatch):
     monkeypatch.setattr(shaders, "_read", lambda name: f'#include "{name}"\n')
     with pytest.raises(DofsplatError, match="cycle"):
         shaders.assemble("a.glsl", {})
+
+
+def _glsl_type(width: int) -> str:
+    return "float" if width == 1 else f"vec{width}"
+
+
+def test_setup_output_structs_match_screen_splats():
+    """screen_splat.glsl's structs hold ScreenSplats's fields, in its order, with its widths,
+    each in the struct its annotation names (its transform-feedback layout and read-back)."""
+    source = shaders.shader_dir().joinpath("screen_splat.glsl").read_text()
+    source = re.sub(r"//[^\n]*", "", source)
+    structs = re.findall(r"struct\s+(\w+)\s*\{([^}]*)\};", source)
+    assert [name for name, _ in structs] == list(SETUP_STRUCTS)
+    glsl = [(struct, member_type, member)
+            for struct, body in structs
+            for member_type, member in re.findall(r"(\w+)\s+(\w+)\s*;", body)]
+    python = [(o.struct, _glsl_type(o.width), o.name) for o in SETUP_OUTPUTS]
+    assert glsl == python
+    assert set(SETUP_STRUCT_VARIABLES) == set(SETUP_STRUCTS)
+

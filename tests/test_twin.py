@@ -15,8 +15,8 @@ from conftest import CARD_OVER_WALL, make_scene
 
 from dofsplat.constants import PINHOLE_LAYERS
 from dofsplat.reference import render_view, splat_setup
-from dofsplat.reference.setup import Material
 from dofsplat.scene.camera import Lens
+from dofsplat.screen_splats import model_material
 from dofsplat.splats import scene_splats
 
 #: (lens, CoC kernel): the disc kernel (the default) at two blurs, the Gaussian at one.
@@ -50,7 +50,7 @@ def test_setup_stage_matches_reference(renderer, lens_name, shading):
     gpu = renderer.setup(scene, frame)
     splat_set = scene_splats(scene)
     parts = [splat_setup(splat_set.splats[r.first:r.first + r.count], frame,
-                         Material(r.model.two_sided, r.model.specular, r.model.shininess))
+                         model_material(r.model))
              for r in splat_set.ranges]
     ref_visible = np.concatenate([p.visible for p in parts])
     assert np.array_equal(gpu.visible, ref_visible)

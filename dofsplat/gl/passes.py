@@ -3,7 +3,7 @@
 accumulation_pass, resolve -> resolve_pass)."""
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import moderngl
 import numpy as np
@@ -12,34 +12,25 @@ from dofsplat import progress
 from dofsplat.constants import DISC_PROFILE_UNIT, EMPTY_DEPTH, MAX_LAYERS
 from dofsplat.disc_profile import disc_profile_table
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Model
+from dofsplat.screen_splats import (
+    FRAGMENT_INPUTS,
+    QUAD_INPUTS,
+    SETUP_FLOATS,
+    SETUP_OUTPUTS,
+    ScreenSplats,
+    model_material,
+)
 from dofsplat.splats import SPLAT_FIELDS
 from dofsplat.view import View
 
 SPLAT_FORMAT = " ".join(f"{width}f" for _, width in SPLAT_FIELDS)
 SPLAT_ATTRIBUTES = tuple(f"in_{name}" for name, _ in SPLAT_FIELDS)
 
-# The setup stage's outputs as captured by transform feedback, in ScreenSplats order.
-SETUP_VARYINGS = (
-    ("center_px", 2),
-    ("screen_covariance", 3),
-    ("conic", 3),
-    ("amplitude", 1),
-    ("half_extent_px", 2),
-    ("color", 3),
-    ("opacity", 1),
-    ("view_depth", 1),
-    ("depth_range", 1),
-    ("merge_range", 1),
-    ("eye_position", 3),
-    ("eye_axis_u", 3),
-    ("eye_axis_v", 3),
-    ("coc_radius_px", 1),
-    ("coc_weight_slope", 2),
-    ("disc_radius_sigmas", 1),
-    ("visible", 1),
-)
+#: splat.vert's output variable of each struct of setup outputs (shaders/screen_splat.glsl).
+SETUP_STRUCT_VARIABLES = {FRAGMENT_INPUTS: "vs_splat", QUAD_INPUTS: "vs_quad"}
+#: What the setup pass captures by transform feedback: every setup output, in ScreenSplats order.
+SETUP_VARYINGS = tuple(f"{SETUP_STRUCT_VARIABLES[o.struct]}.{o.name}" for o in SETUP_OUTPUTS)
 
 
 def view_uniforms(view: View) -> dict[str, object]:
@@ -68,7 +59,8 @@ def view_uniforms(view: View) -> dict[str, object]:
 
 
 def material_uniforms(model: Model) -> dict[str, object]:
-    return {"two_sided": model.two_sided, "specular": model.specular, "shininess": model.shininess}
+    """Uniform values of a model's Material (the uniforms are named as its fields)."""
+    return asdict(model_material(model))
 
 
 #: Largest GL buffer made, in bytes. llvmpipe fetches vertex attributes with 32-bit offsets:
@@ -181,17 +173,16 @@ class SetupPass:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        names = tuple(f"vs_{name}" for name, _ in SETUP_VARYINGS)
-        self.program = load_program(ctx, vertex="splat.vert", varyings=names)
+        self.program = load_program(ctx, vertex="splat.vert", varyings=SETUP_VARYINGS)
         # Draw calls need a complete framebuffer bound, even with nothing rasterised.
         self.framebuffer = ctx.simple_framebuffer((1, 1))
 
     def run(self, geometry: SplatGeometry, view: View, ranges) -> ScreenSplats:
-        floats = sum(w for _, w in SETUP_VARYINGS)
+        row_bytes = SETUP_FLOATS * 4
         # The captured outputs go through one buffer below MAX_BUFFER_BYTES, batch by batch.
-        per_batch = min(max(geometry.count, 1), MAX_BUFFER_BYTES // (floats * 4))
-        out = self.ctx.buffer(reserve=per_batch * floats * 4)
-        rows = np.empty((geometry.count, floats), np.float32)
+        per_batch = min(max(geometry.count, 1), MAX_BUFFER_BYTES // row_bytes)
+        out = self.ctx.buffer(reserve=per_batch * row_bytes)
+        rows = np.empty((geometry.count, SETUP_FLOATS), np.float32)
         set_uniforms(self.program, view_uniforms(view))
         self.framebuffer.use()
         for r in ranges:
@@ -202,16 +193,10 @@ class SetupPass:
                     n = min(per_batch, first + count - start)
                     vao.transform(out, moderngl.POINTS, vertices=n, first=start)
                     row = geometry.record_bounds[chunk] + start
-                    rows[row:row + n] = np.frombuffer(out.read(size=n * floats * 4),
-                                                      np.float32).reshape(n, floats)
+                    rows[row:row + n] = np.frombuffer(out.read(size=n * row_bytes),
+                                                      np.float32).reshape(n, SETUP_FLOATS)
         out.release()
-        fields, col = {}, 0
-        for name, width in SETUP_VARYINGS:
-            block = rows[:, col : col + width].astype(np.float64)
-            fields[name] = block[:, 0] if width == 1 else block
-            col += width
-        fields["visible"] = fields["visible"] > 0.5
-        return ScreenSplats(**fields)
+        return ScreenSplats.from_columns(rows)
 
 
 @dataclass

@@ -13,7 +13,8 @@ from dofsplat.reference.passes import (
     visibility_pass,
 )
 from dofsplat.reference.render import ReferenceView, render_reference, render_view
-from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
+from dofsplat.reference.setup import splat_setup
+from dofsplat.screen_splats import Material, ScreenSplats
 
 __all__ = [
     "Fragments",

@@ -20,7 +20,7 @@ from dofsplat.constants import (
     SIGMA_PER_RADIUS,
 )
 from dofsplat.disc_profile import disc_profile
-from dofsplat.reference.setup import ScreenSplats
+from dofsplat.screen_splats import ScreenSplats
 from dofsplat.view import View
 
 

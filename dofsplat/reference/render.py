@@ -13,8 +13,9 @@ from dofsplat.reference.passes import (
     visibility_pass,
 )
 from dofsplat.reference.postfilter import postfilter_pass
-from dofsplat.reference.setup import Material, ScreenSplats, splat_setup
+from dofsplat.reference.setup import splat_setup
 from dofsplat.scene import Scene
+from dofsplat.screen_splats import ScreenSplats, model_material
 from dofsplat.splats import SplatSet, scene_splats
 from dofsplat.view import View
 
@@ -34,11 +35,8 @@ def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
     """The setup stage for the records the view draws (its draw list), model by model."""
     draw = draw_list(splat_set, view)
     parts = [
-        splat_setup(
-            splat_set.splats[draw.indices[r.first : r.first + r.count]],
-            view,
-            Material(r.model.two_sided, r.model.specular, r.model.shininess),
-        )
+        splat_setup(splat_set.splats[draw.indices[r.first : r.first + r.count]], view,
+                    model_material(r.model))
         for r in draw.ranges
     ]
     return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], view)

@@ -3,8 +3,6 @@ projection, the CoC-blurred screen kernel (shape, conic, amplitude, disc radius 
 sigmas), the screen bound and the same-surface depth range. Float64 throughout; the GPU computes
 the same in float32."""
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from dofsplat.constants import (
@@ -20,47 +18,8 @@ from dofsplat.constants import (
     RANGE_TAN_FACTOR,
     SIGMA_PER_RADIUS,
 )
+from dofsplat.screen_splats import DEFAULT_MATERIAL, Material, ScreenSplats
 from dofsplat.view import View
-
-
-@dataclass(frozen=True)
-class Material:
-    """Per-model draw state (uniforms on the GPU)."""
-
-    two_sided: bool = False
-    specular: float = 0.0
-    shininess: float = 32.0
-
-
-@dataclass
-class ScreenSplats:
-    """What the setup stage hands the rasteriser, one row per splat (the vs_* outputs)."""
-
-    center_px: np.ndarray  # (N, 2) GL window coordinates (y up)
-    screen_covariance: np.ndarray  # (N, 3) the kernel's shape V as (Vxx, Vxy, Vyy)
-    conic: np.ndarray  # (N, 3) V^-1 as (a, b, c)
-    amplitude: np.ndarray  # (N,) rho at the centre per unit profile
-    half_extent_px: np.ndarray  # (N, 2) conservative bound (disc + 3 sigmas)
-    color: np.ndarray  # (N, 3) shaded linear colour
-    opacity: np.ndarray  # (N,)
-    view_depth: np.ndarray  # (N,) centre view depth z
-    depth_range: np.ndarray  # (N,) same-surface depth range (the layer peel's)
-    merge_range: np.ndarray  # (N,) the resolve's same-surface range
-    eye_position: np.ndarray  # (N, 3)
-    eye_axis_u: np.ndarray  # (N, 3)
-    eye_axis_v: np.ndarray  # (N, 3)
-    coc_radius_px: np.ndarray  # (N,)
-    disc_radius_sigmas: np.ndarray  # (N,) the CoC disc's radius in kernel sigmas (0: Gaussian)
-    coc_weight_slope: np.ndarray  # (N, 2) the lens-shear weight slope, 1/px
-    visible: np.ndarray  # (N,) bool
-
-    def __len__(self) -> int:
-        return len(self.amplitude)
-
-    @staticmethod
-    def concatenate(parts: "list[ScreenSplats]") -> "ScreenSplats":
-        names = ScreenSplats.__dataclass_fields__
-        return ScreenSplats(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names})
 
 
 def _rows(m: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -129,7 +88,8 @@ def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
     return np.where(ok[:, None], slope, 0.0)
 
 
-def splat_setup(splats: np.ndarray, view: View, material: Material = Material()) -> ScreenSplats:
+def splat_setup(splats: np.ndarray, view: View,
+                material: Material = DEFAULT_MATERIAL) -> ScreenSplats:
     """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
     position = splats["position"].astype(np.float64)
     axis_u = splats["axis_u"].astype(np.float64)
