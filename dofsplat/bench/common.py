@@ -6,6 +6,7 @@ Timings are medians of repeated frames after one warm-up, each read back to ``ct
 ratios within one run, never against thresholds.
 """
 
+import dataclasses
 import datetime
 import os
 import platform
@@ -23,6 +24,7 @@ from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
 from dofsplat.jsonfile import json_ready, write_json_atomic
 from dofsplat.scene import Scene
+from dofsplat.scene.camera import max_coc_radius_px
 
 T = TypeVar("T")
 
@@ -148,21 +150,9 @@ def coc_per_aperture(scene: Scene) -> float:
     CoC radius in pixels per unit of aperture radius, so that ``a = R / coc_per_aperture``
     gives a largest CoC of R pixels (DESIGN §1, R(z) = eta a |1/z - 1/P|)."""
     cam = scene.camera
-    view = cam.view_matrix()
-    best = 0.0
-    for model in scene.models:
-        if not len(model.surfels):
-            continue
-        eye = model.surfels.position @ view[:3, :3].T + view[:3, 3]
-        z = -eye[:, 2]
-        in_depth = (z >= cam.near) & (z <= cam.far)
-        z_safe = np.where(in_depth, z, 1.0)
-        px = eye[:, :2] / z_safe[:, None] * cam.eta
-        half = 0.5 * np.array([cam.width, cam.height])
-        inside = in_depth & np.all(np.abs(px) <= half, axis=1)
-        if inside.any():
-            best = max(best, float(np.abs(1.0 / z[inside] - scene.lens.inverse_focus).max()))
-    return cam.eta * best
+    unit_aperture = dataclasses.replace(scene.lens, aperture_radius=1.0)
+    return max_coc_radius_px((m.surfels.position for m in scene.models), cam.view_matrix(), cam,
+                             unit_aperture)
 
 
 def aperture_for_coc(scene: Scene, coc_px: float) -> float:

@@ -6,7 +6,6 @@ ground truth); "postfilter" is the pinhole view blurred in image space (the base
 """
 
 import functools
-import math
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -37,9 +36,9 @@ from dofsplat.pipeline import (
     method_views,
     unbounded_last_layer,
 )
-from dofsplat.reference.setup import ScreenSplats
 from dofsplat.scene import Scene
-from dofsplat.scene.camera import coc_radius_px
+from dofsplat.scene.camera import max_coc_radius_px
+from dofsplat.screen_splats import ScreenSplats
 from dofsplat.splats import SplatSet, scene_splats
 from dofsplat.view import View
 
@@ -158,6 +157,15 @@ class Renderer:
         return image, len(used)
 
     @_on_own_context
+    def render_view(self, scene: Scene, view: View) -> tuple[np.ndarray, int]:
+        """One view of ``scene`` (one of ``views``: e.g. a lens sample of "accum") as (H, W, 4)
+        float32 linear RGBA, rows top to bottom, and the number of layers it used. Unlike
+        ``render`` it neither checks the size against the GL limits nor sets ``stats``
+        (``render_stats`` gives them)."""
+        texture, layers = self._render_view(scene, view)
+        return np.flipud(read_texture(texture)), layers
+
+    @_on_own_context
     def view_layers(self, scene: Scene, view: View) -> ViewLayers:
         """Every layer of one view read back (for tests and debugging)."""
         keep = ViewLayers()
@@ -207,7 +215,8 @@ class Renderer:
             self.ctx.finish()
             if not repeat or i > 0:
                 times.append(1e3 * (time.perf_counter() - start))
-        self.stats = self._stats(scene, method, views, statistics.median(times), layers)
+        self.stats = self.render_stats(scene, method, views, statistics.median(times),
+                                        layers)
         return image
 
     def _resident_target_bytes(self, scene: Scene) -> int:
@@ -240,27 +249,35 @@ class Renderer:
                 tex = self._postfilter_pass.run(tex, self._targets[0], views[0], scene.lens)
             return np.flipud(read_texture(tex)).copy(), layers
         if len(views) == 1:
-            tex, layers = self._render_view(scene, views[0])
-            return np.flipud(read_texture(tex)).copy(), layers
+            image, layers = self.render_view(scene, views[0])
+            return image.copy(), layers  # contiguous, not a flipped view of the read-back
         total = np.zeros((views[0].height, views[0].width, 4), np.float64)
         layers = 0
         with progress.bar(len(views), "accum lens samples", unit="view") as bar:
             for view in views:
-                tex, used = self._render_view(scene, view)
-                total += read_texture(tex)
+                image, used = self.render_view(scene, view)
+                total += image
                 layers = max(layers, used)
                 bar.update()
-        return np.flipud(total / len(views)).astype(np.float32), layers
+        return (total / len(views)).astype(np.float32), layers
 
-    def _stats(self, scene: Scene, method: str, views: list[View], frame_ms: float,
-               layers: int) -> dict[str, object]:
+    def render_stats(self, scene: Scene, method: str, views: list[View], frame_ms: float,
+                     layers: int) -> dict[str, object]:
+        """The figures ``render`` leaves in ``stats``, for ``views`` of ``scene`` (by
+        ``method``) rendered in ``frame_ms`` with at most ``layers`` layers: for a caller that
+        renders the views itself (``render_view``), after the last of them ("splats" counts
+        the last view's draw list)."""
         splat_set = self._splat_set
+        # Level 0 of each model: the coarser LOD nodes lie among its surfels.
+        level0_positions = (splat_set.splats["position"][r.first : r.first + r.level0_count]
+                            for r in splat_set.ranges)
         return {
             "frame_ms": frame_ms,
             "splats": len(self._last_draw.indices),
             "splats_per_level": self._last_draw.splats_per_level,
             "surfels": scene.surfel_count,
-            "max_coc_px": max_coc_in_view(splat_set, views[0], scene),
+            "max_coc_px": max_coc_radius_px(level0_positions, views[0].view_from_local,
+                                            scene.camera, scene.lens),
             "layers": layers,
             "views": len(views),
             "gl_renderer": self.gl_renderer,
@@ -281,29 +298,3 @@ class Renderer:
         self._scene_key = None
         self._level0_indices_uploaded = False
 
-
-#: Surfel centres per batch of the max-CoC statistic (bounded temporaries at 10^7 surfels).
-STATS_BATCH = 1 << 20
-
-
-def max_coc_in_view(splat_set: SplatSet, view: View, scene: Scene) -> float:
-    """The largest CoC radius (px) of the surfel centres (level 0; the coarser LOD nodes lie
-    among them) that project into the image. The CoC grows monotonically away from the focus
-    plane on either side, so it is the larger of the nearest and the farthest such centre's."""
-    m = view.view_from_local
-    half_tan = 0.5 * np.array([view.width, view.height]) / view.eta  # |x / z| inside the image
-    nearest, farthest = math.inf, -math.inf
-    for r in splat_set.ranges:
-        positions = splat_set.splats["position"][r.first : r.first + r.level0_count]
-        for start in range(0, len(positions), STATS_BATCH):
-            eye = positions[start : start + STATS_BATCH].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-            z = -eye[:, 2]
-            in_view = (z >= scene.camera.near) & (z <= scene.camera.far)
-            in_view &= np.all(np.abs(eye[:, :2]) <= half_tan * z[:, None], axis=1)
-            if in_view.any():
-                nearest = min(nearest, float(z[in_view].min()))
-                farthest = max(farthest, float(z[in_view].max()))
-    if nearest > farthest:
-        return 0.0
-    depths = np.array([nearest, farthest])
-    return float(coc_radius_px(depths, scene.camera, scene.lens).max())

@@ -1,6 +1,7 @@
 """Pinhole camera and thin lens (DESIGN §1): view matrix, focal length in pixels, CoC radius."""
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,3 +62,30 @@ def coc_radius_px(view_depth: np.ndarray | float, camera: Camera, lens: Lens) ->
     """Circle-of-confusion radius in pixels, R(z) = eta * a * |1/z - 1/P| (DESIGN §1)."""
     z = np.asarray(view_depth, np.float64)
     return camera.eta * lens.aperture_radius * np.abs(1.0 / z - lens.inverse_focus)
+
+
+#: Points per batch of max_coc_radius_px (bounded float64 temporaries at 10^7 points).
+COC_BATCH = 1 << 20
+
+
+def max_coc_radius_px(positions: Iterable[np.ndarray], eye_from_positions: np.ndarray,
+                      camera: Camera, lens: Lens) -> float:
+    """The largest CoC radius (px) of the points in ``positions`` ((N, 3) arrays, taken to eye
+    space by the 4x4 ``eye_from_positions``) that project into the camera's image between its
+    near and far planes; 0 when there are none. The CoC grows monotonically away from the focus
+    plane on either side, so it is the larger of the nearest and the farthest such point's."""
+    m = eye_from_positions
+    half_tan = 0.5 * np.array([camera.width, camera.height]) / camera.eta  # |x / z| in the image
+    nearest, farthest = math.inf, -math.inf
+    for points in positions:
+        for start in range(0, len(points), COC_BATCH):
+            eye = points[start : start + COC_BATCH].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+            z = -eye[:, 2]
+            in_view = (z >= camera.near) & (z <= camera.far)
+            in_view &= np.all(np.abs(eye[:, :2]) <= half_tan * z[:, None], axis=1)
+            if in_view.any():
+                nearest = min(nearest, float(z[in_view].min()))
+                farthest = max(farthest, float(z[in_view].max()))
+    if nearest > farthest:
+        return 0.0
+    return float(coc_radius_px(np.array([nearest, farthest]), camera, lens).max())

@@ -8,8 +8,8 @@ runs one frame (events, render when something changed, draw, swap) and can read 
 With method ``accum`` the lens-sample views are rendered one per frame while the view is still
 and averaged, in an order that spreads the first samples over the lens: after all of them the
 image is the one ``render(method="accum")`` gives (the same views, averaged). One view at a time
-is drawn with the Renderer's own per-view step (``Renderer._render_view``, and ``_stats`` for the
-panel's figures): the only Renderer internals the viewer uses.
+is drawn with the Renderer's per-view API (``Renderer.render_view``, and ``render_stats`` for
+the panel's figures).
 """
 
 import argparse
@@ -28,7 +28,6 @@ import numpy as np
 
 from dofsplat.constants import EMPTY_COVERAGE, MAX_LAYERS
 from dofsplat.errors import DofsplatError
-from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.image_io import check_output_path, write_image
 from dofsplat.scene import Scene
@@ -249,14 +248,14 @@ class Viewer:
         start = time.perf_counter()
         frame = acc["frames"][acc["order"][acc["count"]]]
         # One lens-sample view, as Renderer.render(method="accum") renders each of them.
-        tex, used = self.renderer._render_view(scene, frame)
-        view = read_texture(tex).astype(np.float64)
+        image, used = self.renderer.render_view(scene, frame)
+        view = image.astype(np.float64)
         acc["sum"] = view if acc["sum"] is None else acc["sum"] + view
         acc["count"] += 1
         acc["layers"] = max(acc["layers"], used)
-        self.image = np.flipud(acc["sum"] / acc["count"]).astype(np.float32)
+        self.image = (acc["sum"] / acc["count"]).astype(np.float32)
         ms = 1e3 * (time.perf_counter() - start)
-        self.stats = self.renderer._stats(scene, "accum", acc["frames"], ms, acc["layers"])
+        self.stats = self.renderer.render_stats(scene, "accum", acc["frames"], ms, acc["layers"])
         self.display.upload(self.image)
         return True
 
