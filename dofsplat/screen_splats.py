@@ -98,7 +98,7 @@ class ScreenSplats:
                                for o in SETUP_OUTPUTS})
 
     @staticmethod
-    def from_columns(rows: np.ndarray) -> "ScreenSplats":
+    def from_rows(rows: np.ndarray) -> "ScreenSplats":
         """ScreenSplats from rows of SETUP_FLOATS floats, the outputs side by side in
         SETUP_OUTPUTS order (the GL setup pass's transform-feedback layout)."""
         fields, col = {}, 0

@@ -36,6 +36,25 @@ def test_renderer_keeps_uploaded_splats_across_lens_changes(renderer, small_scen
     assert renderer._geometry is not geometry  # a different splat set (level 0 only)
 
 
+
+@pytest.mark.parametrize("method", ["splat", "accum"])
+def test_render_is_its_views_by_the_public_per_view_api(renderer, small_scene, method):
+    """render() is the average of render_view() over views(), with render_stats() for stats:
+    what a caller rendering view by view (the viewer's progressive accum) gets."""
+    scene = dofsplat.apply_overrides(small_scene, aperture_radius=0.1, method=method, samples=3)
+    image = renderer.render(scene)
+    stats = dict(renderer.stats)
+    views = renderer.views(scene)
+    assert len(views) == (3 if method == "accum" else 1)
+    total, layers = np.zeros(image.shape), 0
+    for view in views:
+        view_image, used = renderer.render_view(scene, view)
+        assert view_image.shape == image.shape and view_image.dtype == np.float32
+        total += view_image
+        layers = max(layers, used)
+    np.testing.assert_array_equal((total / len(views)).astype(np.float32), image)
+    assert renderer.render_stats(scene, method, views, stats["frame_ms"], layers) == stats
+
 def test_focus_pull_moves_the_sharp_region(renderer):
     """Focused near, the near red sphere's silhouette is sharp and the far blue sphere blurred;
     focused far, the other way round (the steepest edge along a row through each)."""

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from conftest import make_scene
 
-from dofsplat.scene.camera import Camera, Lens, coc_radius_px
+from dofsplat.scene import camera
+from dofsplat.scene.camera import Camera, Lens, coc_radius_px, max_coc_radius_px
 from dofsplat.view import lens_samples
 
 
@@ -22,6 +23,23 @@ def test_coc_formula_and_limits():
     assert coc_radius_px(1.0, cam, at_inf) == pytest.approx(eta * 0.1)
     assert coc_radius_px(1e30, cam, at_inf) == pytest.approx(0.0)
 
+
+
+def test_max_coc_radius_is_the_nearest_or_farthest_point_in_view(monkeypatch):
+    cam = Camera(width=100, height=100, fov_y=90.0, near=0.5, far=50.0)  # |x / z| <= 1 inside
+    lens = Lens(aperture_radius=0.1, focus_distance=1.0)
+    inside = np.array([[0.0, 0.0, -2.0], [0.5, 0.0, -4.0], [0.0, 9.0, -10.0]])
+    # Each would have a larger CoC than the farthest point inside: beside, before near, beyond
+    # far, behind the camera.
+    outside = np.array([[30.0, 0.0, -20.0], [0.0, 0.0, -0.1], [0.0, 0.0, -100.0], [0.0, 0.0, 1.0]])
+    eye_from_world = cam.view_matrix()
+    expected = float(coc_radius_px(np.array([2.0, 10.0]), cam, lens).max())
+    points = [inside[:1], np.vstack([outside, inside[1:]])]
+    assert max_coc_radius_px(points, eye_from_world, cam, lens) == expected
+    monkeypatch.setattr(camera, "COC_BATCH", 2)  # the same over batches
+    assert max_coc_radius_px(points, eye_from_world, cam, lens) == expected
+    assert max_coc_radius_px([outside], eye_from_world, cam, lens) == 0.0
+    assert max_coc_radius_px([], eye_from_world, cam, lens) == 0.0
 
 @pytest.mark.parametrize("count", [1, 7, 64, 256])
 def test_lens_samples_cover_the_disc_evenly(count):

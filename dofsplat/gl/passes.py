@@ -196,7 +196,7 @@ class SetupPass:
                     rows[row:row + n] = np.frombuffer(out.read(size=n * row_bytes),
                                                       np.float32).reshape(n, SETUP_FLOATS)
         out.release()
-        return ScreenSplats.from_columns(rows)
+        return ScreenSplats.from_rows(rows)
 
 
 @dataclass

@@ -159,7 +159,8 @@ class Renderer:
     @_on_own_context
     def render_view(self, scene: Scene, view: View) -> tuple[np.ndarray, int]:
         """One view of ``scene`` (one of ``views``: e.g. a lens sample of "accum") as (H, W, 4)
-        float32 linear RGBA, rows top to bottom, and the number of layers it used. Unlike
+        float32 linear RGBA, rows top to bottom, and the number of layers it used. The image is
+        a flipped view of the read-back, not a copy (an "accum" frame sums many). Unlike
         ``render`` it neither checks the size against the GL limits nor sets ``stats``
         (``render_stats`` gives them)."""
         texture, layers = self._render_view(scene, view)
