@@ -31,6 +31,7 @@ uniform int light_count;
 uniform vec4 light_vector[MAX_LIGHTS];  // w = 1: position (local), w = 0: direction of travel
 uniform vec3 light_color[MAX_LIGHTS];   // colour times intensity
 
+// The per-splat outputs (screen_splat.glsl); transform feedback captures both for the read-back.
 out SplatFragmentInputs vs_splat;
 out SplatQuadInputs vs_quad;
 
