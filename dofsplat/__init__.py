@@ -18,7 +18,8 @@ import numpy as np
 from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
-from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
+from dofsplat.scene.overrides import apply_overrides
 
 __all__ = [
     "DEFAULT_SCENE_PATH",

@@ -2,16 +2,14 @@
 ``--debug`` shows the traceback instead."""
 
 import argparse
-import math
 import re
 import sys
 import warnings
 from typing import NoReturn
 
-from dofsplat.constants import KERNELS
-from dofsplat.errors import DofsplatError, DofsplatWarning, warn
+from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.jsonfile import write_json_atomic
-from dofsplat.scene import ACCUMULATION_PRECISIONS, METHODS
+from dofsplat.scene.flags import add_scene_overrides, load_with_overrides
 
 EXIT_ERROR = 1
 #: A command line argparse cannot parse (its own convention).
@@ -35,61 +33,6 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         print(f"dofsplat: error: {message} (see {self.prog} --help)", file=sys.stderr)
         sys.exit(EXIT_USAGE)
-
-
-def _depth(text: str) -> float:
-    """A focus distance: a positive number or 'inf'."""
-    value = float(text)
-    if math.isnan(value):
-        raise argparse.ArgumentTypeError("must be a number or inf")
-    return value
-
-
-def add_scene_overrides(parser: argparse.ArgumentParser,
-                        scene_help: str = "scene TOML (default: the default scene)") -> None:
-    """The overrides shared by every command that renders a scene (render, view, batch)."""
-    parser.add_argument("scene", nargs="?", help=scene_help)
-    parser.add_argument("--width", type=int)
-    parser.add_argument("--height", type=int)
-    parser.add_argument("--aperture-radius", type=float, help="lens aperture radius, scene units")
-    parser.add_argument("--focus-distance", type=_depth, help="view depth in focus, or 'inf'")
-    parser.add_argument("--kappa", type=float,
-                        help="CoC Gaussian sigma per CoC radius (kernel gaussian)")
-    parser.add_argument("--kernel", choices=KERNELS,
-                        help="CoC blur of method splat: the lens's disc or a Gaussian "
-                             "(default disc)")
-    parser.add_argument("--method", choices=METHODS)
-    parser.add_argument("--samples", type=int, help="lens samples of method accum")
-    parser.add_argument("--layers", type=int, help="surface layers to peel (default: as needed)")
-    parser.add_argument("--prefilter-variance", type=float, help="screen prefilter, px^2")
-    parser.add_argument("--lod", action=argparse.BooleanOptionalAction, default=None,
-                        help="level of detail driven by the blur (default: on)")
-    parser.add_argument("--lod-bias", type=float,
-                        help="LOD blur allowed, as a fraction of the blur variance (default 0.25)")
-    parser.add_argument("--lod-footprint-px", type=float,
-                        help="LOD also where a node's footprint is at most this many px "
-                             "(default 0.5; 0: the blur alone decides)")
-    parser.add_argument("--depth-range-scale", type=float,
-                        help="multiplies each splat's same-surface depth range (default 1)")
-    parser.add_argument("--accumulation-precision", choices=ACCUMULATION_PRECISIONS,
-                        help="storage of the layers' colour and coverage sums (default float32)")
-
-
-def scene_overrides(args: argparse.Namespace) -> dict[str, object]:
-    keys = ("width", "height", "aperture_radius", "focus_distance", "kappa", "method",
-            "samples", "layers", "prefilter_variance", "kernel", "lod", "lod_bias",
-            "lod_footprint_px", "depth_range_scale", "accumulation_precision")
-    return {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
-
-
-def load_with_overrides(args: argparse.Namespace):
-    from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
-
-    scene = apply_overrides(load_scene(args.scene or DEFAULT_SCENE_PATH),
-                            **scene_overrides(args))
-    if args.samples is not None and scene.render.method != "accum":
-        warn(f"--samples applies to method accum only; ignored by method {scene.render.method}")
-    return scene
 
 
 def check_render_outputs(args: argparse.Namespace) -> None:

@@ -10,7 +10,7 @@ import pytest
 
 from dofsplat import cache, lod
 from dofsplat.errors import DofsplatError
-from dofsplat.scene.shapes import plane
+from dofsplat.surfels.shapes import plane
 
 
 @pytest.fixture

@@ -10,8 +10,8 @@ from dofsplat import lod
 from dofsplat.reference.setup import splat_setup
 from dofsplat.scene.camera import Lens
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
-from dofsplat.scene.shapes import plane
 from dofsplat.splats import hierarchy_splats
+from dofsplat.surfels.shapes import plane
 from dofsplat.view import make_view
 
 RECEDING_FLOOR = {

@@ -15,7 +15,7 @@ from plyfile import PlyData, PlyElement
 
 from dofsplat.constants import MAX_LAYERS
 from dofsplat.errors import DofsplatError, DofsplatWarning
-from dofsplat.scene import Lens, RenderSettings, Scene, shapes
+from dofsplat.scene import Lens, RenderSettings, Scene
 from dofsplat.scene.camera import Camera, coc_radius_px
 from dofsplat.scene.config import (
     DEFAULT_SCENE_PATH,
@@ -27,6 +27,7 @@ from dofsplat.scene.config import (
     schema_markdown,
     transform_surfels,
 )
+from dofsplat.surfels import shapes
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = "scene.toml"

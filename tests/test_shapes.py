@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from dofsplat.scene import shapes
+from dofsplat.surfels import shapes
 
 RED = (0.9, 0.1, 0.1)
 BLUE = (0.1, 0.1, 0.9)

@@ -50,7 +50,7 @@ def render_tiles(names: list[str], scenes_dir: Path) -> tuple[list[tuple[str, np
                                                                list[str]]:
     """(label, linear RGB tile) per scene that loads; notes for those left out."""
     from dofsplat.gl.renderer import Renderer
-    from dofsplat.scene.config import load_scene
+    from dofsplat.scene.loading import load_scene
 
     renderer = Renderer()
     tiles, notes = [], []

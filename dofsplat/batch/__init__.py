@@ -21,7 +21,7 @@ SHIP_MODES = ("path", "object-store")
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``batch`` to the CLI's subcommands."""
-    from dofsplat.cli import add_scene_overrides
+    from dofsplat.scene.flags import add_scene_overrides
 
     parser = commands.add_parser(
         "batch", help="render an animated sequence of frames from a batch spec",
@@ -63,7 +63,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 def _run(args: argparse.Namespace) -> int:
     from dofsplat.batch.run import describe, run_batch
-    from dofsplat.cli import scene_overrides
+    from dofsplat.scene.flags import scene_overrides
 
     summary = run_batch(args.spec, jobs=args.jobs, force=args.force, progress=not args.quiet,
                         scene=args.scene, overrides=scene_overrides(args),

@@ -107,7 +107,7 @@ def collect_scene_files(scene_path: Path) -> SceneFiles:
 def load_scene_files(shipped: SceneFiles, folder: Path) -> Scene:
     """The scene, loaded from ``shipped`` written out under ``folder`` (which may be deleted
     afterwards: a loaded scene holds its surfels in memory)."""
-    from dofsplat.scene.config import scene_from_dict
+    from dofsplat.scene.loading import scene_from_dict
 
     for name, data in shipped.files.items():
         path = folder / name

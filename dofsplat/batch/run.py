@@ -81,7 +81,7 @@ class FrameRenderer:
 
     def __init__(self, spec: BatchSpec, scene: Scene | None = None) -> None:
         from dofsplat.gl.renderer import Renderer
-        from dofsplat.scene.config import load_scene
+        from dofsplat.scene.loading import load_scene
 
         self.spec = spec
         self.scene = scene if scene is not None else load_scene(self.spec.scene_path)

@@ -34,14 +34,10 @@ import numpy as np
 
 from dofsplat.errors import DofsplatError
 from dofsplat.scene import Scene
-from dofsplat.scene.config import (
-    OVERRIDES,
-    SCHEMA,
-    Invalid,
-    apply_overrides,
-    scene_from_dict,
-    show,
-)
+from dofsplat.scene.loading import scene_from_dict
+from dofsplat.scene.overrides import OVERRIDES, apply_overrides, override_key
+from dofsplat.scene.schema import SCHEMA
+from dofsplat.scene.validators import Invalid, show
 
 INTERPOLATIONS = ("step", "linear", "smooth", "cubic", "pchip")
 LENS_TRACKS = ("focus_distance", "aperture_radius", "kappa")
@@ -201,9 +197,8 @@ def _settings(r: _Reader, table: Any) -> dict[str, Any]:
     r.unknown(table, tuple(OVERRIDES), "settings.")
     out = {}
     for name, value in table.items():
-        _, section, key = OVERRIDES[name]
         try:
-            out[name] = SCHEMA[section][key].check(value)
+            out[name] = override_key(name).check(value)
         except Invalid as err:
             raise r.error(f"settings.{name}{err.key_suffix}", err.message) from None
     return out
@@ -345,7 +340,7 @@ def frame_digest(base: str, params: dict[str, Any]) -> str:
 def scene_without_models(spec: BatchSpec) -> Scene:
     """The spec's scene with its camera, lens, render settings and lights but no models: cheap
     to load, enough to check every frame's parameters before any rendering starts."""
-    from dofsplat.scene.config import load_scene
+    from dofsplat.scene.loading import load_scene
 
     try:
         data = tomllib.loads(spec.scene_path.read_text(encoding="utf-8"))

@@ -18,7 +18,8 @@ from dofsplat.bench.common import log, machine_info, save_result, timed
 from dofsplat.bench.metrics import image_errors, require_metrics
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
-from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
+from dofsplat.scene.overrides import apply_overrides
 
 #: The settings scored, as renderer overrides.
 SETTINGS = {

@@ -41,7 +41,7 @@ from dofsplat.gl.renderer import Renderer
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.pipeline import layer_budget
 from dofsplat.scene import Scene
-from dofsplat.scene.config import apply_overrides
+from dofsplat.scene.overrides import apply_overrides
 from dofsplat.view import View
 
 #: The blurred frame's largest CoC radius, as a fraction of the image width.

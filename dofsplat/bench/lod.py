@@ -53,7 +53,7 @@ from dofsplat.bench.scenes import (
 )
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
-from dofsplat.scene.config import apply_overrides
+from dofsplat.scene.overrides import apply_overrides
 
 #: The largest CoC radii (pixels) of the full benchmark, and the subset ``--quick`` runs.
 FULL_COC_PX = (0.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)

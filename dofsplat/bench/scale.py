@@ -72,7 +72,7 @@ class ScaleBenchConfig:
 def measure_point(sweep: str, value: int, repeats: int, budget_s: float) -> dict[str, Any]:
     """Runs in a fresh process: make the scene, then time a pinhole and a blurred frame."""
     from dofsplat.bench.scenes import default_scene, dense_scene
-    from dofsplat.scene.config import apply_overrides
+    from dofsplat.scene.overrides import apply_overrides
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="dofsplat-scale-") as cache:

@@ -16,7 +16,8 @@ from dofsplat.bench.common import timed
 from dofsplat.errors import DofsplatError
 from dofsplat.scene import Light, Model, RenderSettings, Scene
 from dofsplat.scene.camera import Camera, Lens
-from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene, scene_from_dict
+from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene, scene_from_dict
+from dofsplat.scene.overrides import apply_overrides
 from dofsplat.shared import not_found_note, shared_model
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import area_weights

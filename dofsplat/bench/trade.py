@@ -40,7 +40,8 @@ from dofsplat.bench.metrics import image_errors, psnr_text, require_metrics
 from dofsplat.bench.scenes import BenchScene, file_scene, scan_scene_or_note
 from dofsplat.constants import DEFAULT_LOD_BIAS
 from dofsplat.gl.renderer import Renderer
-from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides
+from dofsplat.scene.loading import DEFAULT_SCENE_PATH
+from dofsplat.scene.overrides import apply_overrides
 
 #: The scenes read from the repository's ``scenes/`` folder (shipped in the wheel).
 SCENE_FILES = ("default.toml", "partial_occlusion.toml")

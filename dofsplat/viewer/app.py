@@ -32,7 +32,7 @@ from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.image_io import check_output_path, write_image
 from dofsplat.scene import Scene
-from dofsplat.scene.config import apply_overrides
+from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.controls import OrbitCamera
 from dofsplat.viewer.display import ImageDisplay, read_window, write_window_image
 
@@ -553,7 +553,7 @@ def run_viewer(args: argparse.Namespace) -> int:
     """``dofsplat view``: the interactive window, or with ``--frames`` N frames, the window
     saved to ``--screenshot``, exit 0."""
     from dofsplat.cli import load_with_overrides
-    from dofsplat.scene.config import DEFAULT_SCENE_PATH
+    from dofsplat.scene.loading import DEFAULT_SCENE_PATH
 
     start = time.perf_counter()
     if args.frames is not None and args.frames < 1:

@@ -15,7 +15,7 @@ from typing import Any
 
 from dofsplat.errors import DofsplatError
 from dofsplat.scene import Scene
-from dofsplat.scene.config import ARRAY_SECTIONS, SCHEMA
+from dofsplat.scene.schema import ARRAY_SECTIONS, SCHEMA
 
 _BARE_KEY = set("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
 
