@@ -67,7 +67,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from dofsplat.viewer.app import run_viewer  # glfw, PyOpenGL, imgui-bundle: only here
+    from dofsplat.viewer.command import run_viewer  # glfw, PyOpenGL, imgui-bundle: only here
 
     return run_viewer(args)
 

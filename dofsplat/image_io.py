@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
+from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError
 from dofsplat.output_paths import check_writable
 
@@ -31,12 +32,6 @@ def _image_path(path: str | os.PathLike) -> Path:
         known = " or ".join(IMAGE_EXTENSIONS)
         raise DofsplatError(f"{path}: unsupported image extension '{path.suffix}' (use {known})")
     return path
-
-
-def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
-    """The sRGB encoding (IEC 61966-2-1) of linear values clipped to [0, 1]."""
-    c = np.clip(linear, 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
 
 
 def write_image(path: str | os.PathLike, rgba: np.ndarray) -> Path:

@@ -5,8 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError
-from dofsplat.image_io import linear_to_srgb, read_image, write_image
+from dofsplat.image_io import read_image, write_image
 
 
 def test_srgb_encoding_known_values():

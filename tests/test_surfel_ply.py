@@ -9,11 +9,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from plyfile import PlyData, PlyElement
 
+from dofsplat.colour import srgb_to_linear
 from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.surfels import Surfels
 from dofsplat.surfels import ply as ply_module
 from dofsplat.surfels.estimate import estimate_radii
-from dofsplat.surfels.ply import read_surfel_ply, srgb_to_linear, write_surfel_ply
+from dofsplat.surfels.ply import read_surfel_ply, write_surfel_ply
 
 
 def write_vertices(path: Path, columns: dict, *, text: bool = False, extra=()) -> Path:

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dofsplat.image_io import linear_to_srgb, read_image
+from dofsplat.colour import linear_to_srgb
+from dofsplat.image_io import read_image
 from dofsplat.scene.camera import Camera
 from dofsplat.scene.config import apply_overrides, load_scene
 from dofsplat.viewer import toml_writer

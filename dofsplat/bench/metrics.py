@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
+from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError
-from dofsplat.image_io import linear_to_srgb
 
 #: PSNR of two identical images: the MSE is floored so that the value stays finite in JSON.
 PSNR_MSE_FLOOR = 1e-20

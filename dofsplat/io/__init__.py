@@ -23,8 +23,6 @@ MESH_SUFFIXES = (".obj", ".stl", ".off", ".glb", ".gltf")
 POINT_CLOUD_SUFFIXES = (".pcd", ".pts")
 PLY_SUFFIX = ".ply"
 SUFFIXES = (PLY_SUFFIX, *POINT_CLOUD_SUFFIXES, *MESH_SUFFIXES)
-#: PLY elements that make a PLY file a mesh.
-PLY_MESH_ELEMENTS = ("face", "tristrips")
 #: How surfels are placed on a mesh ("area": even area-uniform samples; "vertices": one per
 #: vertex); the scene key ``mesh_sampling``.
 MESH_SAMPLINGS = ("area", "vertices")
@@ -51,10 +49,10 @@ def model_kind(path: str | os.PathLike) -> str:
 
 
 def _ply_is_mesh(path: Path) -> bool:
-    from dofsplat.surfels.ply import _load
+    from dofsplat.surfels.ply import MESH_ELEMENTS, read_ply
 
-    ply = _load(path)  # plyfile, memory-mapped; a one-line error for unreadable files
-    return any(el.name in PLY_MESH_ELEMENTS for el in ply.elements)
+    ply = read_ply(path)  # plyfile, memory-mapped; a one-line error for unreadable files
+    return any(el.name in MESH_ELEMENTS for el in ply.elements)
 
 
 def read_model(

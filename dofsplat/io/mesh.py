@@ -31,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
 from dofsplat.errors import DofsplatError, input_error, warn
 from dofsplat.io import MAX_MESH_SAMPLES as MAX_SAMPLES
 from dofsplat.io import MESH_SAMPLINGS as SAMPLINGS
 from dofsplat.surfels import Surfels
-from dofsplat.surfels.ply import DEFAULT_GREY, srgb_to_linear
 
 try:  # the optional "io" extra
     import trimesh

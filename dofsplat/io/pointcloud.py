@@ -21,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
 from dofsplat.errors import DofsplatError, input_error
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import AREA_NEIGHBOURS, area_weights
 from dofsplat.surfels.estimate import knn, normals_from_neighbours, radii_from_kth_distance
-from dofsplat.surfels.ply import DEFAULT_GREY, ESTIMATE_NEIGHBOURS, srgb_to_linear
+from dofsplat.surfels.ply import ESTIMATE_NEIGHBOURS
 
 try:  # the optional "io" extra
     import pypcd4

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from plyfile import PlyData, PlyElement, PlyParseError
 
+from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
 from dofsplat.errors import DofsplatError, input_error
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import AREA_NEIGHBOURS, area_weights
@@ -36,11 +37,9 @@ from dofsplat.surfels.estimate import (
     radii_from_kth_distance,
 )
 
-#: Colour of surfels in a file without colour (linear RGB).
-DEFAULT_GREY = 0.8
 #: Neighbours used by the estimators (besides the point itself) when a file lacks normals/radii.
 ESTIMATE_NEIGHBOURS = 16
-#: Elements that make a PLY file a mesh rather than a point set.
+#: Elements that make a PLY file a mesh rather than a point set (dofsplat.io reads those).
 MESH_ELEMENTS = ("face", "tristrips")
 #: What plyfile and the OS raise on unreadable, truncated or malformed files.
 _READ_ERRORS = (
@@ -57,17 +56,11 @@ _READ_ERRORS = (
 )
 
 
-def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
-    """The exact sRGB EOTF (IEC 61966-2-1) on values in [0, 1]."""
-    c = np.asarray(encoded, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
 # --- reading ---------------------------------------------------------------------------------
 
 
-def _load(path: Path) -> PlyData:
-    """Parse the file, turning every way it can fail into one DofsplatError."""
+def read_ply(path: Path) -> PlyData:
+    """Parse a PLY file (any elements), turning every way it can fail into one DofsplatError."""
     if not path.exists():
         raise input_error(path, "no such file")
     if path.is_dir():
@@ -222,7 +215,7 @@ def read_surfel_ply(path: str | os.PathLike, *, compute_area: bool = True) -> Su
     colours or alpha out of range. An empty vertex element gives empty ``Surfels``.
     """
     path = Path(path)
-    data = _vertex_data(path, _load(path))
+    data = _vertex_data(path, read_ply(path))
     xyz = _group(path, data, ("x", "y", "z"))
     if xyz is None:
         raise input_error(path, "missing: surfel positions are required", field="x")

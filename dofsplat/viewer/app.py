@@ -1,9 +1,9 @@
-"""The viewer window: a glfw window (GL 4.3 core) whose context the ``Renderer`` renders on, the
-image drawn 1:1 beside a Dear ImGui panel, and the input handlers.
-
-The handlers (``on_key``, ``on_cursor_pos``, ``on_mouse_button``, ``on_scroll``) are the glfw
-callbacks, and public, so that tests drive the viewer exactly as a user's input would; ``step``
-runs one frame (events, render when something changed, draw, swap) and can read the window back.
+"""The viewer window: a glfw window (GL 4.3 core, :mod:`dofsplat.viewer.window`) whose context
+the ``Renderer`` renders on, the image drawn 1:1 beside a Dear ImGui panel
+(:mod:`dofsplat.viewer.panel`, which sees the viewer as a
+:class:`~dofsplat.viewer.state.PanelHost`), and the input handlers
+(:mod:`dofsplat.viewer.input`). ``step`` runs one frame (events, render when something changed,
+draw, swap) and can read the window back.
 
 With method ``accum`` the lens-sample views are rendered one per frame while the view is still
 and averaged, in an order that spreads the first samples over the lens: after all of them the
@@ -12,14 +12,9 @@ is drawn with the Renderer's own per-view step (``Renderer._render_view``, and `
 panel's figures): the only Renderer internals the viewer uses.
 """
 
-import argparse
 import dataclasses
-import math
-import os
-import sys
 import time
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
 import glfw
@@ -34,69 +29,13 @@ from dofsplat.image_io import check_output_path, write_image
 from dofsplat.scene import Scene
 from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.controls import OrbitCamera
-from dofsplat.viewer.display import ImageDisplay, read_window, write_window_image
+from dofsplat.viewer.display import ImageDisplay, read_window
+from dofsplat.viewer.input import FLY_KEYS, MAX_FLY_STEP_S, InputHandlers
+from dofsplat.viewer.state import Limits
+from dofsplat.viewer.window import GL_VERSION, check_display, import_ui, open_window
 
-GL_VERSION = (4, 3)
-#: A press and release closer than this (window pixels) is a click (focus), not a drag (orbit).
-CLICK_SLOP_PX = 3.0
-#: Longest time step of the WASD fly motion: a slow frame must not throw the camera far away.
-MAX_FLY_STEP_S = 0.25
 #: Window colour around the image (behind the panel), sRGB.
 CLEAR_COLOR = (0.1, 0.1, 0.11)
-FLY_KEYS = {  # key: (forward, right, up)
-    glfw.KEY_W: (1, 0, 0), glfw.KEY_S: (-1, 0, 0), glfw.KEY_D: (0, 1, 0),
-    glfw.KEY_A: (0, -1, 0), glfw.KEY_E: (0, 0, 1), glfw.KEY_Q: (0, 0, -1),
-}
-
-NO_DISPLAY = (
-    "no display to open the viewer window on ({why}); run it under a virtual X server, e.g. "
-    "`xvfb-run -a dofsplat view` (Debian/Ubuntu: apt-get install xvfb), or render without a "
-    "window: `dofsplat render` works headless"
-)
-
-
-def check_display() -> None:
-    """Fail early, in one line, where no window can be opened (Linux needs an X display;
-    Wayland sessions provide one through XWayland)."""
-    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-        raise DofsplatError(NO_DISPLAY.format(why="DISPLAY is not set"))
-
-
-def _import_ui():
-    try:
-        import OpenGL.GL  # noqa: F401  (imgui-bundle's Python GL backend draws with PyOpenGL)
-        from imgui_bundle import imgui
-        from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
-    except ImportError as err:
-        raise DofsplatError(
-            f"the viewer needs the 'viewer' extra ({err}): pip install 'dofsplat[viewer]' "
-            "(imgui-bundle, PyOpenGL)") from None
-    return imgui, GlfwRenderer
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Slider ranges, from the scene's extent as seen from its camera."""
-
-    focus_min: float
-    focus_max: float
-    focus_home: float
-    aperture_max: float
-
-    @classmethod
-    def of(cls, scene: Scene) -> "Limits":
-        cam, lens = scene.camera, scene.lens
-        lo, hi = scene.bounds()
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])
-        eye = np.asarray(cam.position, np.float64)
-        farthest = float(np.linalg.norm(corners - eye, axis=1).max())
-        home = (lens.focus_distance if math.isfinite(lens.focus_distance)
-                else float(np.linalg.norm(np.subtract(cam.look_at, cam.position))))
-        focus_max = max(2.0 * farthest, 2.0 * home, 10.0 * cam.near)
-        diagonal = float(np.linalg.norm(hi - lo))
-        aperture_max = max(4.0 * lens.aperture_radius, 0.05 * diagonal, 1e-3)
-        return cls(cam.near, focus_max, home, aperture_max)
 
 
 def _spread_order(points: np.ndarray) -> list[int]:
@@ -114,14 +53,14 @@ def _spread_order(points: np.ndarray) -> list[int]:
     return order
 
 
-class Viewer:
+class Viewer(InputHandlers):
     """One viewer window on ``scene``. ``source`` is the scene's TOML (for writing it back with
     its models); ``save_prefix`` names the files the keys save."""
 
     def __init__(self, scene: Scene, *, source: Path | None = None, vsync: bool = True,
                  show_panel: bool = True, save_prefix: str = "dofsplat-view") -> None:
         check_display()
-        imgui, glfw_renderer = _import_ui()
+        imgui, glfw_renderer = import_ui()
         from dofsplat.viewer import panel  # imports imgui-bundle
 
         self._imgui, self._panel = imgui, panel
@@ -144,7 +83,7 @@ class Viewer:
         self._imgui_buttons: set[int] = set()
         self._last_step = time.perf_counter()
 
-        self.window = _open_window(scene.camera.width + panel.PANEL_WIDTH * show_panel,
+        self.window = open_window(scene.camera.width + panel.PANEL_WIDTH * show_panel,
                                    scene.camera.height, f"dofsplat view - {_name(self.source)}")
         try:
             try:
@@ -211,6 +150,10 @@ class Viewer:
     def view_scene(self) -> Scene:
         """The scene exactly as the viewer renders it now."""
         return dataclasses.replace(self.scene, camera=self.camera())
+
+    @property
+    def gl_renderer(self) -> str:
+        return self.renderer.gl_renderer
 
     @property
     def accumulating(self) -> bool:
@@ -419,92 +362,6 @@ class Viewer:
         self.message = f"wrote {path}"
         return path
 
-    # --- input -------------------------------------------------------------------------------
-    def _imgui_wants_mouse(self) -> bool:
-        imgui = self._imgui
-        return imgui.is_any_item_active() or imgui.is_popup_open(
-            "", imgui.PopupFlags_.any_popup)
-
-    def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
-        self.impl.keyboard_callback(window, key, scancode, action, mods)
-        if action == glfw.RELEASE:
-            self._held.discard(key)
-            return
-        if self.io.want_capture_keyboard:
-            return
-        if key in FLY_KEYS:
-            self._held.add(key)
-        if action != glfw.PRESS:
-            return
-        shift = bool(mods & glfw.MOD_SHIFT)
-        if key == glfw.KEY_P:
-            self.save_image(exr=shift)
-        elif key == glfw.KEY_T:
-            self.save_scene()
-        elif key == glfw.KEY_R:
-            self.reset_camera()
-        elif key == glfw.KEY_V:
-            self.set_vsync(not self.vsync)
-        elif key in (glfw.KEY_F1, glfw.KEY_TAB):
-            self.show_panel = not self.show_panel
-        elif key == glfw.KEY_ESCAPE:
-            glfw.set_window_should_close(self.window, True)
-        if key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT):
-            self._held.add(key)
-
-    def _fly(self, seconds: float) -> None:
-        moves = [FLY_KEYS[k] for k in self._held if k in FLY_KEYS]
-        if moves:
-            forward, right, up = (sum(m[i] for m in moves) for i in range(3))
-            fast = bool(self._held & {glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT})
-            self.controls.fly(forward, right, up, seconds, fast)
-
-    def on_cursor_pos(self, window, x: float, y: float) -> None:
-        self.io.add_mouse_pos_event(x, y)
-        px, py = self._cursor
-        self._cursor = (x, y)
-        drag = self._drag
-        if drag is None:
-            return
-        if not drag["moved"]:
-            if math.hypot(x - drag["start"][0], y - drag["start"][1]) < CLICK_SLOP_PX:
-                return
-            drag["moved"] = True
-            px, py = drag["start"]
-        sx, sy = self._scale()
-        dx, dy = (x - px) * sx, (y - py) * sy
-        if drag["pan"]:
-            self.controls.pan(dx, dy, self.image_size[1])
-        else:
-            self.controls.orbit(dx, dy)
-
-    def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:
-        x, y = self._cursor
-        if action == glfw.PRESS:
-            on_image = self.window_to_image(x, y) is not None
-            if on_image and self._drag is None and not self._imgui_wants_mouse():
-                pan = button != glfw.MOUSE_BUTTON_LEFT or bool(mods & glfw.MOD_SHIFT)
-                self._drag = {"button": button, "start": (x, y), "moved": False, "pan": pan}
-                return
-            self._imgui_buttons.add(button)
-            self.io.add_mouse_button_event(button, True)
-            return
-        if button in self._imgui_buttons:
-            self._imgui_buttons.discard(button)
-            self.io.add_mouse_button_event(button, False)
-        drag = self._drag
-        if drag is not None and drag["button"] == button:
-            self._drag = None
-            if not drag["moved"] and not drag["pan"]:
-                self.focus_at(x, y)
-
-    def on_scroll(self, window, dx: float, dy: float) -> None:
-        if self.window_to_image(*self._cursor) is not None and not self._imgui_wants_mouse():
-            self.controls.zoom(dy)
-        else:
-            self.io.add_mouse_wheel_event(dx, dy)
-
-
 def _name(source: Path | None) -> str:
     return source.name if source is not None else "scene"
 
@@ -519,72 +376,3 @@ def _scene_focal_length(source: Path | None) -> float | None:
         return None
     value = value.get("focal_length") if isinstance(value, dict) else None
     return float(value) if isinstance(value, int | float) and value > 0 else None
-
-
-def _open_window(width: int, height: int, title: str):
-    """A glfw window with a current OpenGL 4.3 core context."""
-    previous = glfw.ERROR_REPORTING
-    glfw.ERROR_REPORTING = "exception"
-    try:
-        if sys.platform.startswith("linux") and hasattr(glfw, "PLATFORM_X11"):
-            glfw.init_hint(glfw.PLATFORM, glfw.PLATFORM_X11)  # PyOpenGL and moderngl use GLX
-        glfw.init()
-    except glfw.GLFWError as err:
-        glfw.ERROR_REPORTING = previous
-        raise DofsplatError(NO_DISPLAY.format(why=f"glfw: {err}")) from None
-    try:
-        glfw.default_window_hints()
-        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, GL_VERSION[0])
-        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, GL_VERSION[1])
-        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
-        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-        window = glfw.create_window(width, height, title, None, None)
-        glfw.make_context_current(window)
-    except glfw.GLFWError as err:
-        glfw.terminate()
-        raise DofsplatError(f"cannot open an OpenGL {GL_VERSION[0]}.{GL_VERSION[1]} core "
-                            f"window: {err}") from None
-    finally:
-        glfw.ERROR_REPORTING = previous
-    return window
-
-
-def run_viewer(args: argparse.Namespace) -> int:
-    """``dofsplat view``: the interactive window, or with ``--frames`` N frames, the window
-    saved to ``--screenshot``, exit 0."""
-    from dofsplat.cli import load_with_overrides
-    from dofsplat.scene.loading import DEFAULT_SCENE_PATH
-
-    start = time.perf_counter()
-    if args.frames is not None and args.frames < 1:
-        raise DofsplatError(f"--frames must be >= 1 (got {args.frames})")
-    if args.screenshot is not None:
-        if args.frames is None:
-            raise DofsplatError("--screenshot needs --frames N (the frame to save)")
-        check_output_path(args.screenshot)
-    check_display()
-    _import_ui()
-    scene = load_with_overrides(args)
-    viewer = Viewer(scene, source=Path(args.scene or DEFAULT_SCENE_PATH),
-                    vsync=not args.no_vsync and args.frames is None,
-                    save_prefix=args.save_prefix)
-    frames = args.frames
-    try:
-        pixels = viewer.step(capture=frames == 1)
-        startup_s = time.perf_counter() - start
-        if frames is None:
-            viewer.run()
-            return 0
-        if frames > 1:
-            pixels = viewer.run(frames - 1)
-        if pixels is None:
-            raise DofsplatError("the window was closed before the last frame")
-        if args.screenshot is not None:
-            write_window_image(args.screenshot, pixels)
-        saved = f"wrote {args.screenshot}: " if args.screenshot else ""
-        print(f"{saved}{frames} frames, window {pixels.shape[1]}x{pixels.shape[0]}, "
-              f"start-up {startup_s:.2f} s, last render {viewer.stats.get('frame_ms', 0):.1f} ms, "
-              f"last frame {viewer.frame_ms:.1f} ms, {viewer.renderer.gl_renderer}")
-    finally:
-        viewer.close()
-    return 0

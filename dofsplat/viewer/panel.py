@@ -1,7 +1,8 @@
 """The viewer's slider panel (Dear ImGui): lens, render settings and live statistics.
 
-Every widget writes through ``Viewer.apply`` (the same call the tests use), so what a slider does
-and what the scene file would say cannot differ.
+The panel draws for a :class:`~dofsplat.viewer.state.PanelHost` (the Viewer), reading its state
+and calling its actions. Every widget writes through ``apply`` (the same call the tests use), so
+what a slider does and what the scene file would say cannot differ.
 
 The aperture has two views of one value: the radius a (scene units) and the f-number
 N = f / (2 a). The focal length f is the scene's own ``lens.focal_length`` where its TOML gives
@@ -10,15 +11,12 @@ f = 12 mm / tan(fov_y / 2) (half the 24 mm height of a 35 mm sensor), e.g. 33 mm
 """
 
 import math
-from typing import TYPE_CHECKING
 
 from imgui_bundle import imgui
 
 from dofsplat.constants import MAX_LAYERS
 from dofsplat.scene import METHODS, SHADINGS
-
-if TYPE_CHECKING:
-    from dofsplat.viewer.app import Viewer
+from dofsplat.viewer.state import PanelHost
 
 #: Half the height of a 35 mm full-frame sensor, in metres (scene units taken as metres).
 FULL_FRAME_HALF_HEIGHT = 0.012
@@ -50,7 +48,7 @@ def aperture_radius(f_num: float, focal: float) -> float:
     return focal / (2.0 * f_num)
 
 
-def draw_panel(viewer: "Viewer", height: float) -> None:
+def draw_panel(viewer: PanelHost, height: float) -> None:
     imgui.set_next_window_pos((0.0, 0.0), imgui.Cond_.always)
     imgui.set_next_window_size((float(PANEL_WIDTH), float(height)), imgui.Cond_.always)
     flags = (imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
@@ -69,7 +67,7 @@ def draw_panel(viewer: "Viewer", height: float) -> None:
     imgui.end()
 
 
-def _lens(viewer: "Viewer") -> None:
+def _lens(viewer: PanelHost) -> None:
     scene, limits = viewer.scene, viewer.limits
     lens = scene.lens
     imgui.separator_text("Lens")
@@ -106,7 +104,7 @@ def _lens(viewer: "Viewer") -> None:
         viewer.apply(kappa=min(max(kappa, 0.05), 2.0))
 
 
-def _render_settings(viewer: "Viewer") -> None:
+def _render_settings(viewer: PanelHost) -> None:
     render = viewer.scene.render
     imgui.separator_text("Render")
     changed, method = imgui.combo("method", METHODS.index(render.method), list(METHODS))
@@ -134,7 +132,7 @@ def _render_settings(viewer: "Viewer") -> None:
     imgui.end_disabled()
 
 
-def _camera(viewer: "Viewer") -> None:
+def _camera(viewer: PanelHost) -> None:
     imgui.separator_text("Camera and files")
     if imgui.button("reset camera (R)"):
         viewer.reset_camera()
@@ -152,7 +150,7 @@ def _camera(viewer: "Viewer") -> None:
         viewer.save_scene()
 
 
-def _statistics(viewer: "Viewer") -> None:
+def _statistics(viewer: PanelHost) -> None:
     stats = viewer.stats
     imgui.separator_text("Statistics")
     if stats:
@@ -166,6 +164,6 @@ def _statistics(viewer: "Viewer") -> None:
         imgui.text(f"frame time {viewer.frame_ms:.1f} ms")
         imgui.text(f"splats drawn {stats['splats']:,} of {stats['surfels']:,} surfels")
         imgui.text(f"max CoC radius {stats['max_coc_px']:.1f} px")
-    imgui.text_wrapped(f"GL: {viewer.renderer.gl_renderer}")
+    imgui.text_wrapped(f"GL: {viewer.gl_renderer}")
     if viewer.message:
         imgui.text_colored((1.0, 0.8, 0.3, 1.0), viewer.message)
