@@ -12,11 +12,14 @@ plane (elliptical axes). Relative to level 0 a node carries an isotropic "LOD bl
 ``lod_bias`` times the view's blur (the DOF variance plus the prefilter), or whose footprint is
 at most ``lod_footprint_px`` (a sharp view of a scan denser than its pixels), so that every
 level-0 surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
-(``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels.
+(``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels and by
+the builder: its parameters, the code of the modules that build it (``BUILDER_MODULES``) and
+the package version, so an edit of the builder never reads an old entry.
 """
 
 import functools
 import hashlib
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +37,9 @@ MIN_REDUCTION = 0.9
 MAX_LEVELS = 16
 #: The (i, j) entries, i <= j, that determine a symmetric 3 x 3 matrix.
 SYMMETRIC_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-CACHE_VERSION = 1
+#: The modules whose code builds a hierarchy (this one, the surfels' tangent frames, the
+#: constants): their source is part of every cache key.
+BUILDER_MODULES = ("dofsplat.lod", "dofsplat.surfels", "dofsplat.constants")
 
 
 @dataclass
@@ -227,9 +232,29 @@ def node_levels(h: Hierarchy, index: np.ndarray) -> np.ndarray:
 
 
 # --- cache -----------------------------------------------------------------------------------
+def build_parameters() -> dict[str, float]:
+    """The parameters ``build_hierarchy`` reads (as they are now: part of the cache key)."""
+    return {"root_nodes": ROOT_NODES, "min_reduction": MIN_REDUCTION, "max_levels": MAX_LEVELS,
+            "sigma_per_radius": SIGMA_PER_RADIUS}
+
+
+@functools.cache
+def builder_digest(modules: tuple[str, ...] = BUILDER_MODULES) -> str:
+    """A hash of the builder's code (the files of ``modules``) and the package version: read
+    once per process."""
+    from dofsplat import __version__  # at call time: the package has finished importing
+
+    digest = hashlib.blake2b(__version__.encode(), digest_size=16)
+    for name in modules:
+        digest.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return digest.hexdigest()
+
+
 def content_key(surfels: Surfels) -> str:
+    """The cache key of the hierarchy of ``surfels``: their arrays, the build parameters and
+    the builder's code."""
     digest = hashlib.blake2b(digest_size=16)
-    digest.update(f"lod-v{CACHE_VERSION}-{ROOT_NODES}-{MIN_REDUCTION}".encode())
+    digest.update(f"lod-{builder_digest()}-{sorted(build_parameters().items())}".encode())
     for array in (surfels.position, surfels.normal, surfels.radius, surfels.color, surfels.alpha,
                   surfels.area if surfels.area is not None else np.zeros(0)):
         digest.update(np.ascontiguousarray(array).tobytes())

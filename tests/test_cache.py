@@ -89,6 +89,40 @@ def test_a_read_touches_its_entry(folder):
     assert path.stat().st_mtime > 1e9
 
 
+def test_the_key_follows_the_build_parameters(monkeypatch):
+    surfels = plane(size=(0.5, 0.5), spacing=0.05)
+    key = lod.content_key(surfels)
+    assert lod.content_key(plane(size=(0.5, 0.5), spacing=0.05)) == key
+    for name, value in (("ROOT_NODES", 32), ("MIN_REDUCTION", 0.8), ("MAX_LEVELS", 8),
+                        ("SIGMA_PER_RADIUS", 0.5)):
+        with monkeypatch.context() as patch:
+            patch.setattr(lod, name, value)
+            assert lod.content_key(surfels) != key, name
+    assert lod.content_key(surfels) == key
+
+
+def test_the_key_follows_the_builders_code_and_version(tmp_path, monkeypatch):
+    import dofsplat
+
+    builder = tmp_path / "edited_builder.py"
+    builder.write_text("LEVELS = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = lod.builder_digest(("edited_builder",))
+    builder.write_text("LEVELS = 2\n")
+    lod.builder_digest.cache_clear()
+    edited = lod.builder_digest(("edited_builder",))
+    assert edited != before
+    monkeypatch.setattr(dofsplat, "__version__", "9.9.9")
+    lod.builder_digest.cache_clear()
+    assert lod.builder_digest(("edited_builder",)) != edited
+    monkeypatch.undo()
+    lod.builder_digest.cache_clear()
+    surfels = plane(size=(0.5, 0.5), spacing=0.05)
+    key = lod.content_key(surfels)
+    monkeypatch.setattr(lod, "builder_digest", lambda: "an edited builder")
+    assert lod.content_key(surfels) != key
+
+
 def _cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "dofsplat.cli", "cache", *args],
                           capture_output=True, text=True, env={**os.environ, **env}, timeout=120)
