@@ -17,7 +17,7 @@ from dofsplat.cli import main
 from dofsplat.colour import srgb_to_linear
 from dofsplat.errors import DofsplatError
 from dofsplat.io import model_kind, read_model
-from dofsplat.io.mesh import decode_tristrips, load_mesh_geometry
+from dofsplat.io.mesh_files import decode_tristrips, load_mesh_geometry
 from dofsplat.scene.config import load_scene, scene_from_dict
 from dofsplat.surfels.ply import read_surfel_ply
 

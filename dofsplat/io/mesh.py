@@ -19,10 +19,8 @@ Either way the radii come from the local sample spacing (16 nearest neighbours,
 files and textures are sRGB-encoded and decoded to linear; their alpha becomes the surfel alpha.
 Closed meshes wound inside out are turned right (``trimesh.repair.fix_inversion``).
 
-PLY files: trimesh reads ``face`` elements. A PLY whose connectivity is a ``tristrips`` element
-(strips of vertex indices, -1 restarting a strip; igea.ply is one) comes out of trimesh as a bare
-point cloud, so only then the strips are read with plyfile and decoded here into triangles
-(alternate triangles flipped so the winding stays consistent, degenerate ones dropped).
+Loading the files and their checks are in :mod:`dofsplat.io.mesh_files`, the colours of
+the samples in :mod:`dofsplat.io.mesh_colours`.
 """
 
 import logging
@@ -31,21 +29,19 @@ from pathlib import Path
 
 import numpy as np
 
-from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
+from dofsplat.colour import DEFAULT_GREY
 from dofsplat.errors import DofsplatError, input_error, warn
 from dofsplat.io import MAX_MESH_SAMPLES as MAX_SAMPLES
 from dofsplat.io import MESH_SAMPLINGS as SAMPLINGS
+from dofsplat.io.mesh_colours import rgba_to_linear, sample_colours, vertex_colours
+from dofsplat.io.mesh_files import (
+    check_mesh_vertices,
+    face_count,
+    load_mesh_geometry,
+    require_trimesh,
+    trimesh,
+)
 from dofsplat.surfels import Surfels
-
-try:  # the optional "io" extra
-    import trimesh
-    import trimesh.geometry
-    import trimesh.repair
-    import trimesh.sample
-    import trimesh.triangles
-    import trimesh.visual.color
-except ImportError:  # pragma: no cover - exercised only without the extra
-    trimesh = None
 
 #: Sampled normals interpolate the vertex normals where a face's corner normals agree within
 #: this angle, else they are the face normal (see ``_sample_normals``).
@@ -64,203 +60,11 @@ MIN_DEFAULT_SAMPLES = 20_000
 MAX_DEFAULT_SAMPLES = 2_000_000
 
 
-def require_trimesh() -> None:
-    if trimesh is None:
-        raise DofsplatError(
-            "mesh import needs trimesh, Pillow and pypcd4: pip install 'dofsplat[io]'"
-        )
-
-
-# --- loading -----------------------------------------------------------------------------------
-
-
-def load_mesh_geometry(path: Path) -> list:
-    """The geometries in a mesh file: a list of ``trimesh.Trimesh`` (in the file's world frame,
-    scene-graph transforms applied) and ``trimesh.PointCloud``. Every failure is a one-line
-    DofsplatError naming the file."""
-    require_trimesh()
-    path = Path(path)
-    if not path.is_file():
-        raise input_error(path, "no such file" if not path.exists() else "not a file")
-    try:
-        # process=False: no silent vertex merging or NaN removal; bad data is reported below.
-        loaded = trimesh.load(str(path), process=False)
-    except Exception as err:  # trimesh raises whatever its parsers meet
-        kind = path.suffix.lstrip(".").upper() or "mesh"
-        cause = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise input_error(path, f"not a readable {kind} file ({type(err).__name__}: {cause})")\
-            from err
-    if isinstance(loaded, trimesh.Scene):
-        geometry = loaded.dump(concatenate=False) if loaded.geometry else []
-    else:
-        geometry = [loaded]
-    geometry = [g for g in geometry if isinstance(g, trimesh.Trimesh | trimesh.PointCloud)]
-    geometry = [g for g in geometry if len(g.vertices)]
-    if path.suffix.lower() == ".ply" and not any(_faces(g) for g in geometry):
-        strips = _tristrip_mesh(path)
-        if strips is not None:
-            geometry = [strips]
-    if not geometry:
-        raise input_error(path, "no faces or points found (empty, or not a mesh file)")
-    return geometry
-
-
-def _faces(geometry) -> int:
-    return len(getattr(geometry, "faces", ()))
-
-
-def _tristrip_mesh(path: Path):
-    """A Trimesh from a PLY's ``vertex`` and ``tristrips`` elements, or None without strips."""
-    from plyfile import PlyData
-
-    try:
-        ply = PlyData.read(str(path), mmap="c")
-    except Exception as err:
-        raise input_error(path, f"not a readable PLY file ({type(err).__name__}: {err})") from err
-    names = [el.name for el in ply.elements]
-    if "tristrips" not in names or "vertex" not in names:
-        return None
-    vertex = ply["vertex"].data
-    missing = [a for a in "xyz" if vertex.dtype.names is None or a not in vertex.dtype.names]
-    if missing:
-        raise input_error(path, "missing in the vertex element", field=missing[0])
-    vertices = np.stack([np.asarray(vertex[a], np.float64) for a in "xyz"], axis=1)
-    strips = ply["tristrips"].data
-    prop = strips.dtype.names[0] if strips.dtype.names else None
-    if prop is None or strips.dtype[prop].kind != "O":
-        raise input_error(path, "must be a list property", field="tristrips")
-    faces = decode_tristrips(path, [np.asarray(s) for s in strips[prop]], len(vertices))
-    colors = None
-    if vertex.dtype.names and all(c in vertex.dtype.names for c in ("red", "green", "blue")):
-        channels = [vertex[c] for c in ("red", "green", "blue", "alpha") if c in vertex.dtype.names]
-        colors = np.stack(channels, axis=1)
-        if colors.dtype.kind == "f":
-            colors = np.round(np.clip(colors, 0, 1) * 255)
-        colors = colors.astype(np.uint8)
-    return trimesh.Trimesh(vertices, faces, vertex_colors=colors, process=False)
-
-
-def decode_tristrips(path: Path, strips: list[np.ndarray], n_vertices: int) -> np.ndarray:
-    """(F, 3) triangles from triangle strips (each a vertex index list, -1 restarting a strip).
-
-    Triangle i of a strip is (v_i, v_i+1, v_i+2), with the first two swapped for odd i so all
-    keep the winding of the first; triangles with a repeated vertex (the strips' joins) are
-    dropped. Indices outside [-1, n_vertices) are an error naming the strip row and field.
-    """
-    pieces = []
-    for row, strip in enumerate(strips):
-        s = np.asarray(strip).astype(np.int64).reshape(-1)
-        bad = np.flatnonzero((s < -1) | (s >= n_vertices))
-        if len(bad):
-            raise input_error(path, f"vertex index {s[bad[0]]} out of range (the file has "
-                              f"{n_vertices} vertices)", row=row, field="tristrips")
-        pieces += [s, np.array([-1])]
-    if not pieces:
-        return np.zeros((0, 3), np.int64)
-    flat = np.concatenate(pieces)
-    i = np.arange(len(flat))
-    # Index of each entry within its strip: distance to the last -1 before it.
-    start = np.maximum.accumulate(np.where(flat == -1, i, -1)) + 1
-    a, b, c = flat[:-2], flat[1:-1], flat[2:]
-    odd = ((i[:-2] - start[:-2]) % 2).astype(bool)
-    tri = np.stack([np.where(odd, b, a), np.where(odd, a, b), c], axis=1)
-    keep = (tri >= 0).all(axis=1) & (a != b) & (b != c) & (a != c)
-    return tri[keep]
-
-
-# --- validation --------------------------------------------------------------------------------
-
-
-def _check_mesh(path: Path, mesh) -> None:
-    """Finite vertices (the ones faces use), else an error naming the vertex row and field."""
-    vertices = np.asarray(mesh.vertices, np.float64)
-    used = np.zeros(len(vertices), bool)
-    if _faces(mesh):
-        used[np.asarray(mesh.faces).reshape(-1)] = True
-    else:
-        used[:] = True
-    bad = ~np.isfinite(vertices) & used[:, None]
-    if bad.any():
-        row, axis = np.argwhere(bad)[0]
-        raise input_error(path, "vertex coordinate is not a finite number (NaN or Inf)",
-                          row=int(row), field="xyz"[axis])
-
-
-# --- colours -----------------------------------------------------------------------------------
-
-
-def _rgba_to_linear(rgba: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """uint8 sRGB RGBA (N, 3 or 4) -> (linear RGB float32, alpha float32)."""
-    rgba = np.asarray(rgba, np.float64)
-    color = srgb_to_linear(np.clip(rgba[:, :3] / 255.0, 0.0, 1.0)).astype(np.float32)
-    alpha = rgba[:, 3] / 255.0 if rgba.shape[1] > 3 else np.ones(len(rgba))
-    return color, np.clip(alpha, 0.0, 1.0).astype(np.float32)
-
-
-def _texture(mesh):
-    """(uv, image) of a textured mesh, or None."""
-    visual = mesh.visual
-    if getattr(visual, "kind", None) != "texture":
-        return None
-    uv = getattr(visual, "uv", None)
-    image = getattr(getattr(visual, "material", None), "image", None)
-    if uv is None or image is None or len(uv) != len(mesh.vertices):
-        return None
-    return np.asarray(uv, np.float64), image
-
-
-def _material_rgba(mesh) -> np.ndarray | None:
-    material = getattr(mesh.visual, "material", None)
-    color = getattr(material, "main_color", None)
-    return None if color is None else np.asarray(color, np.float64).reshape(1, -1)
-
-
-def _sample_colours(mesh, face_index: np.ndarray, bary: np.ndarray):
-    """Linear colour and alpha at points given by face index and barycentric coordinates."""
-    n = len(face_index)
-    corners = np.asarray(mesh.faces)[face_index]  # (N, 3) vertex indices
-    texture = _texture(mesh)
-    kind = getattr(mesh.visual, "kind", None)
-    if texture is not None:
-        uv, image = texture
-        uv_points = np.einsum("nk,nkc->nc", bary, uv[corners])
-        return _rgba_to_linear(trimesh.visual.color.uv_to_interpolated_color(uv_points, image))
-    if kind == "vertex":
-        color, alpha = _rgba_to_linear(mesh.visual.vertex_colors)
-        # Interpolate in linear light (the decoded corner colours), as the renderer blends.
-        return (np.einsum("nk,nkc->nc", bary, color[corners]).astype(np.float32),
-                np.einsum("nk,nk->n", bary, alpha[corners]).astype(np.float32))
-    if kind == "face":
-        return _rgba_to_linear(np.asarray(mesh.visual.face_colors)[face_index])
-    material = _material_rgba(mesh) if kind == "texture" else None
-    if material is not None:
-        color, alpha = _rgba_to_linear(material)
-        return np.repeat(color, n, axis=0), np.repeat(alpha, n)
-    return np.full((n, 3), DEFAULT_GREY, np.float32), np.ones(n, np.float32)
-
-
-def _vertex_colours(mesh, vertex_index: np.ndarray):
-    texture = _texture(mesh)
-    kind = getattr(mesh.visual, "kind", None)
-    if texture is not None:
-        uv, image = texture
-        rgba = trimesh.visual.color.uv_to_interpolated_color(uv[vertex_index], image)
-        return _rgba_to_linear(rgba)
-    if kind in ("vertex", "face"):  # trimesh turns face colours into vertex colours
-        return _rgba_to_linear(np.asarray(mesh.visual.vertex_colors)[vertex_index])
-    n = len(vertex_index)
-    material = _material_rgba(mesh) if kind == "texture" else None
-    if material is not None:
-        color, alpha = _rgba_to_linear(material)
-        return np.repeat(color, n, axis=0), np.repeat(alpha, n)
-    return np.full((n, 3), DEFAULT_GREY, np.float32), np.ones(n, np.float32)
-
-
 # --- sampling ----------------------------------------------------------------------------------
 
 
 def default_sample_count(geometry: list) -> int:
-    vertices = sum(len(g.vertices) for g in geometry if _faces(g))
+    vertices = sum(len(g.vertices) for g in geometry if face_count(g))
     return int(np.clip(vertices, MIN_DEFAULT_SAMPLES, MAX_DEFAULT_SAMPLES))
 
 
@@ -280,7 +84,7 @@ def _area_samples(mesh, count: int, seed: int):
     bary = np.clip(np.nan_to_num(bary, nan=1.0 / 3.0), 0.0, 1.0)
     bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-12)
     normals = _sample_normals(mesh, face_index, bary)
-    color, alpha = _sample_colours(mesh, face_index, bary)
+    color, alpha = sample_colours(mesh, face_index, bary)
     return np.asarray(points, np.float64), normals, color, alpha
 
 
@@ -326,7 +130,7 @@ def _vertex_samples(mesh):
     merged = np.zeros(len(mesh.vertices), np.int64)
     merged[np.asarray(mesh.faces).reshape(-1)] = faces.reshape(-1)
     normals = vertex_normal[merged[index]]
-    color, alpha = _vertex_colours(mesh, index)
+    color, alpha = vertex_colours(mesh, index)
     return np.asarray(mesh.vertices, np.float64)[index], normals, color, alpha
 
 
@@ -335,7 +139,7 @@ def _prepare(mesh):
     mesh = mesh.copy()
     area = np.asarray(mesh.area_faces)
     if not np.all(area > 0):
-        mesh.update_faces(area > 0)
+        mesh.updateface_count(area > 0)
     if len(mesh.faces):
         trimesh.repair.fix_inversion(mesh)
     return mesh
@@ -360,10 +164,10 @@ def mesh_points(
         raise DofsplatError(f"{path}: sampling must be one of {', '.join(SAMPLINGS)} "
                             f"(got {sampling!r})")
     for g in geometry:
-        _check_mesh(path, g)
-    meshes = [_prepare(g) for g in geometry if _faces(g)]
+        check_mesh_vertices(path, g)
+    meshes = [_prepare(g) for g in geometry if face_count(g)]
     meshes = [m for m in meshes if len(m.faces)]
-    clouds = [g for g in geometry if not _faces(g)]
+    clouds = [g for g in geometry if not face_count(g)]
     if meshes and clouds:
         raise input_error(path, "holds both meshes and point clouds; convert them separately")
     if clouds:
@@ -404,7 +208,7 @@ def _cloud_points(clouds: list):
             colours.append((np.full((len(c.vertices), 3), DEFAULT_GREY, np.float32),
                             np.ones(len(c.vertices), np.float32)))
         else:
-            colours.append(_rgba_to_linear(rgba))
+            colours.append(rgba_to_linear(rgba))
     color = np.concatenate([c for c, _ in colours])
     alpha = np.concatenate([a for _, a in colours])
     return position, None, color, alpha
