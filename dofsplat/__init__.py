@@ -10,7 +10,6 @@ is the NumPy twin of every GPU stage.
 """
 
 import os
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
 from dofsplat.scene.overrides import apply_overrides
+from dofsplat.version import VERSION as __version__
 
 __all__ = [
     "DEFAULT_SCENE_PATH",
@@ -33,11 +33,6 @@ __all__ = [
     "render",
     "save_image",
 ]
-
-try:
-    __version__: str = version("dofsplat")  # pyproject.toml's, as installed
-except PackageNotFoundError:  # a source tree on sys.path, never installed
-    __version__ = "0+unknown"
 
 _shared_renderer: Renderer | None = None
 

@@ -28,6 +28,7 @@ import numpy as np
 from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
+from dofsplat.version import VERSION
 from dofsplat.view import View
 
 #: Coarsening stops when a level has at most this many nodes ...
@@ -242,9 +243,7 @@ def build_parameters() -> dict[str, float]:
 def builder_digest(modules: tuple[str, ...] = BUILDER_MODULES) -> str:
     """A hash of the builder's code (the files of ``modules``) and the package version: read
     once per process."""
-    from dofsplat import __version__  # at call time: the package has finished importing
-
-    digest = hashlib.blake2b(__version__.encode(), digest_size=16)
+    digest = hashlib.blake2b(VERSION.encode(), digest_size=16)
     for name in modules:
         digest.update(Path(importlib.import_module(name).__file__).read_bytes())
     return digest.hexdigest()

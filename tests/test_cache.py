@@ -102,8 +102,6 @@ def test_the_key_follows_the_build_parameters(monkeypatch):
 
 
 def test_the_key_follows_the_builders_code_and_version(tmp_path, monkeypatch):
-    import dofsplat
-
     builder = tmp_path / "edited_builder.py"
     builder.write_text("LEVELS = 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -112,7 +110,7 @@ def test_the_key_follows_the_builders_code_and_version(tmp_path, monkeypatch):
     lod.builder_digest.cache_clear()
     edited = lod.builder_digest(("edited_builder",))
     assert edited != before
-    monkeypatch.setattr(dofsplat, "__version__", "9.9.9")
+    monkeypatch.setattr(lod, "VERSION", "9.9.9")
     lod.builder_digest.cache_clear()
     assert lod.builder_digest(("edited_builder",)) != edited
     monkeypatch.undo()
