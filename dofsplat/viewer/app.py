@@ -78,9 +78,6 @@ class Viewer(InputHandlers):
         self.frame_ms = 0.0
         self._key: tuple | None = None
         self._accum: dict | None = None
-        self._held: set[int] = set()
-        self._drag: dict | None = None
-        self._imgui_buttons: set[int] = set()
         self._last_step = time.perf_counter()
 
         self.window = open_window(scene.camera.width + panel.PANEL_WIDTH * show_panel,
@@ -103,12 +100,7 @@ class Viewer(InputHandlers):
             glfw.destroy_window(self.window)
             glfw.terminate()
             raise
-        self._cursor = tuple(glfw.get_cursor_pos(self.window))
-        glfw.set_key_callback(self.window, self.on_key)
-        glfw.set_char_callback(self.window, self.impl.char_callback)
-        glfw.set_cursor_pos_callback(self.window, self.on_cursor_pos)
-        glfw.set_mouse_button_callback(self.window, self.on_mouse_button)
-        glfw.set_scroll_callback(self.window, self.on_scroll)
+        self.attach_input()
         self.vsync = vsync
         glfw.swap_interval(1 if vsync else 0)
 

@@ -26,8 +26,8 @@ FLY_KEYS = {  # key: (forward, right, up)
 
 class InputHandlers:
     """The Viewer's input callbacks. They act through the Viewer's camera controls, actions and
-    coordinate mapping (declared below); the Viewer sets up the input state in its
-    ``__init__``."""
+    coordinate mapping (declared below); the Viewer calls ``attach_input`` once its window and
+    imgui backend exist."""
 
     controls: OrbitCamera
     window: Any  # the glfw window
@@ -51,6 +51,18 @@ class InputHandlers:
         def _scale(self) -> tuple[float, float]: ...
         @property
         def image_size(self) -> tuple[int, int]: ...
+
+    def attach_input(self) -> None:
+        """Start with no key or button held and route the window's input to the callbacks."""
+        self._held = set()
+        self._drag = None
+        self._imgui_buttons = set()
+        self._cursor = tuple(glfw.get_cursor_pos(self.window))
+        glfw.set_key_callback(self.window, self.on_key)
+        glfw.set_char_callback(self.window, self.impl.char_callback)
+        glfw.set_cursor_pos_callback(self.window, self.on_cursor_pos)
+        glfw.set_mouse_button_callback(self.window, self.on_mouse_button)
+        glfw.set_scroll_callback(self.window, self.on_scroll)
 
     def _imgui_wants_mouse(self) -> bool:
         imgui = self._imgui
