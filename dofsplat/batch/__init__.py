@@ -4,11 +4,14 @@ distance, aperture, camera keyframes) to numbered frames and a manifest of each 
 The spec format is in :mod:`dofsplat.batch.spec` and the README; running, resuming and the
 worker processes in :mod:`dofsplat.batch.run`; the frames on a Ray cluster (``--executor ray``)
 in :mod:`dofsplat.batch.ray_executor`. This module is what the CLI imports to register the
-command: argparse only, the rest (Ray too) is imported when the command runs.
+command: argparse and the scene's override flags (:mod:`dofsplat.scene.flags`) only, the rest
+(Ray too) is imported when the command runs.
 """
 
 import argparse
 from typing import TYPE_CHECKING
+
+from dofsplat.scene.flags import add_scene_overrides, scene_overrides
 
 if TYPE_CHECKING:
     from dofsplat.batch.ray_executor import RayExecutor
@@ -21,8 +24,6 @@ SHIP_MODES = ("path", "object-store")
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``batch`` to the CLI's subcommands."""
-    from dofsplat.scene.flags import add_scene_overrides
-
     parser = commands.add_parser(
         "batch", help="render an animated sequence of frames from a batch spec",
         description="Render a scene with animated focus distance, aperture and camera to "
@@ -63,7 +64,6 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 def _run(args: argparse.Namespace) -> int:
     from dofsplat.batch.run import describe, run_batch
-    from dofsplat.scene.flags import scene_overrides
 
     summary = run_batch(args.spec, jobs=args.jobs, force=args.force, progress=not args.quiet,
                         scene=args.scene, overrides=scene_overrides(args),
