@@ -37,7 +37,8 @@ def test_help_states_the_schema_defaults():
     helps = {action.dest: action.help for action in _subparser("render")._actions}
     for name in OVERRIDES:
         key = override_key(name)
-        assert key.doc in helps[name] and f"default: {default_text(key, code='')}" in helps[name]
+        default = f"default: {default_text(key, code_mark='')}"
+        assert key.doc in helps[name] and default in helps[name]
 
 
 def test_flags_parse_as_their_keys_types():

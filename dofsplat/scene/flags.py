@@ -74,5 +74,5 @@ def _value_kind(check: Validator) -> dict[str, Any]:
 def _help(key: Key) -> str:
     """The key's meaning, its type where argparse does not show it, and its default."""
     kind = "" if isinstance(key.check, Choice | Boolean) else f"{key.check.describe()}; "
-    text = f"{key.doc} ({kind}default: {default_text(key, code='')})"
+    text = f"{key.doc} ({kind}default: {default_text(key, code_mark='')})"
     return text.replace("%", "%%")  # argparse formats help with %

@@ -181,10 +181,10 @@ SIZE_LENGTHS = {"plane": 2, "box": 3}
 MESH_FILE_KEYS = ("mesh_samples", "mesh_sampling")
 
 
-def default_text(key: Key, code: str = "`") -> str:
+def default_text(key: Key, code_mark: str = "`") -> str:
     """A key's default for the docs and the command-line help: a literal default as written in
-    TOML, between ``code`` marks (Markdown code font; "" for plain text); a described one
+    TOML, between ``code_mark``s (Markdown code font; "" for plain text); a described one
     (``default_doc``) as prose."""
     if key.default_doc is not None:
         return key.default_doc
-    return f"{code}{toml_literal(key.default)}{code}"
+    return f"{code_mark}{toml_literal(key.default)}{code_mark}"
