@@ -1,4 +1,9 @@
-"""Surfels: oriented discs sampling a surface, the renderer's input primitive."""
+"""Surfels: oriented discs sampling a surface, the renderer's input primitive.
+
+Made by ``ply`` (surfel PLY files) and ``shapes`` (procedural plane, sphere, box; other model
+files are turned into surfels by :mod:`dofsplat.io`); ``estimate`` and ``area`` give the
+normals, radii and area weights a source lacks.
+"""
 
 from dataclasses import dataclass, field
 
