@@ -37,7 +37,7 @@ def test_help_states_the_schema_defaults():
     helps = {action.dest: action.help for action in _subparser("render")._actions}
     for name in OVERRIDES:
         key = override_key(name)
-        default = f"default: {default_text(key, code_mark='')}"
+        default = f"default: the scene's, else {default_text(key, code_mark='')}"
         assert key.doc in helps[name] and default in helps[name]
 
 

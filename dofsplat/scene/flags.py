@@ -72,7 +72,8 @@ def _value_kind(check: Validator) -> dict[str, Any]:
 
 
 def _help(key: Key) -> str:
-    """The key's meaning, its type where argparse does not show it, and its default."""
+    """The key's meaning, its type where argparse does not show it, and its default: the scene
+    file's value, which is the schema's default where the file does not give one."""
     kind = "" if isinstance(key.check, Choice | Boolean) else f"{key.check.describe()}; "
-    text = f"{key.doc} ({kind}default: {default_text(key, code_mark='')})"
+    text = f"{key.doc} ({kind}default: the scene's, else {default_text(key, code_mark='')})"
     return text.replace("%", "%%")  # argparse formats help with %
