@@ -15,7 +15,7 @@ import numpy as np
 
 from dofsplat.captures.rotation import quaternion_to_matrix
 from dofsplat.captures.sh import MAX_SH_DEGREE, sh_coefficient_count, sh_degree
-from dofsplat.surfels.ply import srgb_to_linear
+from dofsplat.colour import srgb_to_linear
 
 #: Where a capture came from: a 3DGS PLY (three scales), a 2DGS PLY (two; flat discs) or an
 #: antimatter15 ``.splat`` file (three linear scales, degree-0 colour, 8-bit colour and rotation).
