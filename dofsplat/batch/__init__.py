@@ -1,7 +1,7 @@
 """Batch rendering: ``dofsplat batch SPEC.toml`` renders a scene with animated parameters (focus
 distance, aperture, camera keyframes) to numbered frames and a manifest of each frame's stats.
 
-The spec format is in :mod:`dofsplat.batch.spec` and the README; running, resuming and the
+The spec format is in :mod:`dofsplat.batch.spec` and docs/batch.md; running, resuming and the
 worker processes in :mod:`dofsplat.batch.run`; the frames on a Ray cluster (``--executor ray``)
 in :mod:`dofsplat.batch.ray_executor`. This module is what the CLI imports to register the
 command: argparse and the scene's override flags (:mod:`dofsplat.scene.flags`) only, the rest
@@ -29,7 +29,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         description="Render a scene with animated focus distance, aperture and camera to "
                     "numbered frames (PNG or EXR) and a manifest JSON. Finished frames are "
                     "skipped: a killed run resumes where it stopped.")
-    parser.add_argument("spec", help="batch spec TOML (see the README, 'Batch rendering')")
+    parser.add_argument("spec", help="batch spec TOML (see docs/batch.md)")
     parser.add_argument("-j", "--jobs", type=int, default=1,
                         help="workers, each with its own GL context: local processes (default "
                              "1: render in this process), or Ray actors with --executor ray")

@@ -1,6 +1,6 @@
 """Batch specs: a scene, fixed settings and animated parameters, read from TOML and validated.
 
-A spec (see the README, "Batch rendering") names a scene, a frame count, an output pattern and
+A spec (see docs/batch.md) names a scene, a frame count, an output pattern and
 optional ``[settings]`` (the render command's overrides, fixed for every frame) and
 ``[animate.*]`` tracks: ``focus_distance``, ``aperture_radius`` and ``kappa`` keyed by
 ``[frame, value]`` pairs, and ``camera`` keyed by tables giving any of ``position``, ``look_at``,

@@ -3,8 +3,8 @@
 This module holds the Scene dataclasses; its modules, by job: ``camera`` (camera, lens, CoC),
 ``validators`` (checks of single values), ``schema`` (every key: check, default, meaning),
 ``loading`` (``load_scene``), ``transforms`` (model to world), ``overrides`` (settings replaced
-after loading), ``flags`` (those overrides as command-line flags), ``schema_doc`` (the README
-table); ``config`` gathers the public names of the scene file's API.
+after loading), ``flags`` (those overrides as command-line flags), ``schema_doc`` (the table
+of docs/inputs.md); ``config`` gathers the public names of the scene file's API.
 """
 
 from dataclasses import dataclass, field

@@ -6,7 +6,7 @@ module of its job (DESIGN §2):
 - :mod:`dofsplat.scene.loading`: reading and validating a scene TOML file;
 - :mod:`dofsplat.scene.transforms`: model space to world space;
 - :mod:`dofsplat.scene.overrides`: settings replaced after loading;
-- :mod:`dofsplat.scene.schema_doc`: the schema as the README's Markdown table.
+- :mod:`dofsplat.scene.schema_doc`: the schema as the Markdown table of docs/inputs.md.
 """
 
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene, scene_from_dict

@@ -1,6 +1,6 @@
 """The scene schema (DESIGN §2), written once as data: every section, key, type, bound, default
 and one-line meaning. Loading (:mod:`dofsplat.scene.loading`), the overrides of the command line
-and the viewer (:mod:`dofsplat.scene.overrides`) and the README table
+and the viewer (:mod:`dofsplat.scene.overrides`) and the table of docs/inputs.md
 (:mod:`dofsplat.scene.schema_doc`) all read it, so a default or a bound cannot drift between
 them. The defaults themselves are taken from the dataclasses (``Camera``, ``Lens``,
 ``RenderSettings``, ``Light``, ``Model``) and from :mod:`dofsplat.surfels.shapes`, never retyped

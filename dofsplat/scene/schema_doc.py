@@ -1,6 +1,6 @@
-"""The scene schema as documentation: the Markdown table of every section and key that the
-README shows between its ``scene-schema`` markers (``tests/test_docs_schema.py`` holds the two
-equal)."""
+"""The scene schema as documentation: the Markdown table of every section and key that
+docs/inputs.md shows between its ``scene-schema`` markers (``tests/test_docs_schema.py`` holds
+the two equal)."""
 
 from dofsplat.scene.schema import ARRAY_SECTIONS, SCHEMA, SECTION_DOCS, SHAPE_KEYS, default_text
 
