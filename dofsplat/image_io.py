@@ -5,12 +5,12 @@ it only once complete, so an interrupted or failed write never leaves a half-wri
 """
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
+from dofsplat.atomic import atomic_output
 from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError
 from dofsplat.output_paths import check_writable
@@ -42,21 +42,11 @@ def write_image(path: str | os.PathLike, rgba: np.ndarray) -> Path:
         pixels = np.round(linear_to_srgb(rgba[..., :3]) * 255.0).astype(np.uint8)
     else:
         pixels = np.ascontiguousarray(rgba)
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix,
-                                        dir=path.parent)
-    except OSError as err:  # its message would name the temporary file, not the user's
-        raise DofsplatError(f"{path}: cannot write image ({err.strerror or err})") from None
-    os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the image from other users
-    os.close(fd)
-    try:
+    # OpenImageIO picks the format by the file's extension: the temporary name keeps it.
+    with atomic_output(path, suffix=path.suffix, what="image") as tmp:
         buf = oiio.ImageBuf(pixels)
-        if not buf.write(tmp_name):
+        if not buf.write(str(tmp)):
             raise DofsplatError(f"{path}: cannot write image: {buf.geterror() or oiio.geterror()}")
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
     return path
 
 

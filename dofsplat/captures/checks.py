@@ -2,12 +2,10 @@
 (0-based splat index) with its field, in one line, and the stored encodings (logit opacity, log
 or linear scale, quaternion) are decoded here, once for all formats."""
 
-from pathlib import Path
-
 import numpy as np
 from scipy.special import expit
 
-from dofsplat.errors import input_error
+from dofsplat.errors import FirstBadRow
 
 #: Largest standard deviation a capture may hold: its variance must stay a finite float32 (the
 #: GPU's covariances are float32), 1.8e19 scene units, far past any real capture.
@@ -16,31 +14,8 @@ MAX_SCALE = float(np.sqrt(np.finfo(np.float32).max))
 MAX_LOG_SCALE = float(np.log(MAX_SCALE))
 
 
-class FirstBadRow:
-    """Collects per-field checks and raises for the smallest bad row (ties: the first check),
-    so a file with several faults always names the same one."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.first: tuple[int, str, str] | None = None  # row, field, message
-
-    def check(self, bad: np.ndarray, field: str, message: str) -> None:
-        rows = np.flatnonzero(bad)
-        if len(rows) and (self.first is None or rows[0] < self.first[0]):
-            self.first = (int(rows[0]), field, message)
-
-    def raise_if_any(self) -> None:
-        if self.first is not None:
-            row, field, message = self.first
-            raise input_error(self.path, message, row=row, field=field)
-
-    def finite(self, field: str, values: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-        """``values`` as ``dtype``; NaN, Inf and values beyond ``dtype`` are bad rows."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            converted = np.asarray(values).astype(dtype)
-        self.check(~np.isfinite(converted), field,
-                   f"not a finite {np.dtype(dtype).name} number (NaN, Inf or too large)")
-        return converted
+class CaptureRows(FirstBadRow):
+    """The first-bad-row checks of a capture file, with its encodings decoded."""
 
     def opacity_from_logit(self, field: str, logit: np.ndarray) -> np.ndarray:
         return expit(self.finite(field, logit))

@@ -3,13 +3,11 @@
 for the model dispatcher (``dofsplat.io``)."""
 
 import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
 
 import numpy as np
 
+from dofsplat.atomic import atomic_output
 from dofsplat.captures import Capture
 from dofsplat.captures.ply import PLY_LAYOUTS, is_capture_ply, ply_data, read_capture_ply
 from dofsplat.captures.splat import SPLAT_SUFFIX, read_splat, splat_records
@@ -49,29 +47,6 @@ def _check_float32(path: Path, records: np.ndarray) -> None:
                                 f"'{name}': not finite in float32 (NaN, Inf or too large)")
 
 
-def _write_atomic(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    """Write through a temporary file in the same folder and a rename, so a crash or a full
-    disk never leaves half a file under the final name (the house pattern of
-    ``dofsplat.jsonfile.write_json_atomic``)."""
-    if not path.parent.is_dir():
-        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    except OSError as err:  # its message would name the temporary file, not the user's
-        raise DofsplatError(f"{path}: cannot write ({err.strerror or err})") from None
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the file from other users
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except OSError as err:
-        Path(tmp).unlink(missing_ok=True)
-        raise DofsplatError(f"{path}: cannot write ({err.strerror or err})") from err
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_capture(path: str | os.PathLike, capture: Capture, format: str | None = None) -> Path:
     """Write ``capture`` as "3dgs" or "2dgs" (PLY) or "splat", atomically; :func:`read_capture`
     reads it back within float32 rounding (``.splat``: within its 1/255 colour and opacity and
@@ -92,11 +67,13 @@ def write_capture(path: str | os.PathLike, capture: Capture, format: str | None 
     if format == "splat":
         records = splat_records(capture)
         _check_float32(path, records)
-        _write_atomic(path, lambda f: f.write(records.tobytes()))
+        with atomic_output(path) as tmp:
+            tmp.write_bytes(records.tobytes())
     else:
         ply = ply_data(path, capture, format)
         _check_float32(path, ply["vertex"].data)
-        _write_atomic(path, ply.write)
+        with atomic_output(path) as tmp, tmp.open("wb") as stream:
+            ply.write(stream)
     return path
 
 

@@ -27,7 +27,7 @@ from plyfile import PlyData, PlyElement, PlyElementParseError, PlyParseError
 from scipy.special import logit
 
 from dofsplat.captures import Capture
-from dofsplat.captures.checks import FirstBadRow
+from dofsplat.captures.checks import CaptureRows
 from dofsplat.errors import DofsplatError, input_error
 
 POSITION_FIELDS = ("x", "y", "z")
@@ -164,7 +164,7 @@ def read_capture_ply(path: Path) -> Capture:
     if n == 0:
         raise input_error(path, "no splats (an empty vertex element): nothing to render")
 
-    bad = FirstBadRow(path)
+    bad = CaptureRows(path)
     position = np.stack([bad.finite(name, data[name]) for name in POSITION_FIELDS], axis=1)
     per_channel = rest_count // 3
     sh = np.empty((n, 1 + per_channel, 3), np.float32)

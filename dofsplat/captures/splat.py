@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dofsplat.captures import Capture
-from dofsplat.captures.checks import FirstBadRow
+from dofsplat.captures.checks import CaptureRows
 from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
 from dofsplat.errors import input_error
 
@@ -51,7 +51,7 @@ def read_splat(path: Path) -> Capture:
         records = np.fromfile(path, dtype=SPLAT_RECORD)
     except OSError as err:
         raise input_error(path, f"cannot read ({err.strerror or err})") from err
-    bad = FirstBadRow(path)
+    bad = CaptureRows(path)
     position = np.stack([bad.finite(name, records["position"][:, axis])
                          for axis, name in enumerate("xyz")], axis=1)
     scale = bad.linear_scale(["scale_0", "scale_1", "scale_2"], records["scale"])

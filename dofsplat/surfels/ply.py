@@ -19,14 +19,14 @@ A bad row never renders silently: the first one (0-based vertex index) gets a on
 
 import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from plyfile import PlyData, PlyElement, PlyParseError
 
+from dofsplat.atomic import atomic_output
 from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
-from dofsplat.errors import DofsplatError, input_error
+from dofsplat.errors import FirstBadRow, input_error
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import AREA_NEIGHBOURS, area_weights
 from dofsplat.surfels.estimate import (
@@ -111,31 +111,7 @@ def _group(path: Path, data: np.ndarray, names: tuple[str, ...]) -> list[np.ndar
     return cols
 
 
-class _FirstBadRow:
-    """Collects per-field checks and raises for the smallest bad row (ties: the first check)."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.first: tuple[int, str, str] | None = None  # row, field, message
-
-    def check(self, bad: np.ndarray, field: str, message: str) -> None:
-        rows = np.flatnonzero(bad)
-        if len(rows) and (self.first is None or rows[0] < self.first[0]):
-            self.first = (int(rows[0]), field, message)
-
-    def raise_if_any(self) -> None:
-        if self.first is not None:
-            row, field, message = self.first
-            raise input_error(self.path, message, row=row, field=field)
-
-
-def _finite(bad: _FirstBadRow, name: str, col: np.ndarray) -> np.ndarray:
-    values = col.astype(np.float64)
-    bad.check(~np.isfinite(values), name, "not a finite number (NaN or Inf)")
-    return values
-
-
-def _unit_interval(bad: _FirstBadRow, name: str, col: np.ndarray) -> np.ndarray:
+def _unit_interval(bad: FirstBadRow, name: str, col: np.ndarray) -> np.ndarray:
     """A colour/alpha channel as linear-ready values in [0, 1] (integers scaled by 1/255)."""
     if col.dtype.kind in "biu":
         values = col.astype(np.float64)
@@ -146,7 +122,7 @@ def _unit_interval(bad: _FirstBadRow, name: str, col: np.ndarray) -> np.ndarray:
     return values
 
 
-def _read_colour(bad: _FirstBadRow, cols: list[np.ndarray] | None, n: int) -> np.ndarray:
+def _read_colour(bad: FirstBadRow, cols: list[np.ndarray] | None, n: int) -> np.ndarray:
     if cols is None:
         return np.full((n, 3), DEFAULT_GREY, np.float32)
     channels = []
@@ -156,11 +132,11 @@ def _read_colour(bad: _FirstBadRow, cols: list[np.ndarray] | None, n: int) -> np
     return np.stack(channels, axis=1)
 
 
-def _read_normals(bad: _FirstBadRow, cols: list[np.ndarray] | None) -> np.ndarray | None:
+def _read_normals(bad: FirstBadRow, cols: list[np.ndarray] | None) -> np.ndarray | None:
     if cols is None:
         return None
     normal = np.stack(
-        [_finite(bad, name, c) for name, c in zip(("nx", "ny", "nz"), cols, strict=True)], 1
+        [bad.finite(name, c) for name, c in zip(("nx", "ny", "nz"), cols, strict=True)], 1
     )
     # hypot avoids the underflow of squaring tiny but valid components.
     length = np.hypot(np.hypot(normal[:, 0], normal[:, 1]), normal[:, 2])
@@ -169,10 +145,10 @@ def _read_normals(bad: _FirstBadRow, cols: list[np.ndarray] | None) -> np.ndarra
     return normal / np.where(degenerate, 1.0, length)[:, None]
 
 
-def _read_nonnegative(bad: _FirstBadRow, name: str, col: np.ndarray | None) -> np.ndarray | None:
+def _read_nonnegative(bad: FirstBadRow, name: str, col: np.ndarray | None) -> np.ndarray | None:
     if col is None:
         return None
-    values = _finite(bad, name, col)
+    values = bad.finite(name, col)
     bad.check(values < 0, name, "negative")
     return values
 
@@ -220,8 +196,8 @@ def read_surfel_ply(path: str | os.PathLike, *, compute_area: bool = True) -> Su
     if xyz is None:
         raise input_error(path, "missing: surfel positions are required", field="x")
     n = len(data)
-    bad = _FirstBadRow(path)
-    position = np.stack([_finite(bad, name, c) for name, c in zip("xyz", xyz, strict=True)], axis=1)
+    bad = FirstBadRow(path)
+    position = np.stack([bad.finite(name, c) for name, c in zip("xyz", xyz, strict=True)], axis=1)
     normal = _read_normals(bad, _group(path, data, ("nx", "ny", "nz")))
     color = _read_colour(bad, _group(path, data, ("red", "green", "blue")), n)
     alpha_col = _column(path, data, "alpha")
@@ -271,20 +247,5 @@ def write_surfel_ply(path: str | os.PathLike, surfels: Surfels, *, binary: bool 
     path = Path(path)
     element = PlyElement.describe(_vertex_array(surfels), "vertex")
     ply = PlyData([element], text=not binary, byte_order="<", comments=["written by dofsplat"])
-    tmp_name = None
-    try:
-        with tempfile.NamedTemporaryFile(
-            "wb", dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False
-        ) as tmp:
-            tmp_name = tmp.name
-            ply.write(tmp)
-        # The temporary file is private (0600); give the result an ordinary file's mode.
-        mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
-        os.chmod(tmp_name, mode)
-        os.replace(tmp_name, path)
-        tmp_name = None
-    except OSError as err:
-        raise DofsplatError(f"{path}: cannot write ({err.strerror or err})") from err
-    finally:
-        if tmp_name is not None:
-            Path(tmp_name).unlink(missing_ok=True)
+    with atomic_output(path) as tmp, tmp.open("wb") as stream:
+        ply.write(stream)

@@ -8,11 +8,11 @@ they load back bit for bit, and an infinite focus distance as TOML's ``inf``.
 
 import math
 import os
-import tempfile
 import tomllib
 from pathlib import Path
 from typing import Any
 
+from dofsplat.atomic import atomic_output
 from dofsplat.errors import DofsplatError
 from dofsplat.scene import Scene
 from dofsplat.scene.schema import ARRAY_SECTIONS, SCHEMA
@@ -154,16 +154,8 @@ def write_scene_toml(path: str | os.PathLike, scene: Scene, source: Path) -> Pat
     path = Path(path)
     if path.suffix.lower() != ".toml":
         raise DofsplatError(f"{path}: a scene file must end in .toml")
-    if str(path.parent) and not path.parent.is_dir():
-        raise DofsplatError(f"{path}: folder {path.parent} does not exist")
     text = dumps(scene_document(scene, source, path),
                  header=f"dofsplat scene written by `dofsplat view` from {Path(source).name}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".toml", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return path
