@@ -1,0 +1,225 @@
+"""The package's import graph (issue 14): no import cycle between modules, and the GL
+renderer never imports the NumPy reference (the reference is the GPU's test twin, not a part
+of it).
+
+The graph is read from the source with ``ast``: every ``import`` and ``from ... import`` in
+``dofsplat/**/*.py``, at module level, inside functions and under ``if TYPE_CHECKING`` alike (a
+deferred or type-only import still ties the two modules together; deferring it only hides the
+cycle from the interpreter). An edge goes to the module named: ``from pkg import name`` goes to
+``pkg.name`` when that is a module, else to ``pkg`` (its ``__init__``); the parent packages that
+Python initialises on the way are not edges, so ``pkg/__init__.py`` importing its own
+``pkg.mod`` is no cycle unless ``pkg.mod`` imports ``pkg`` back. Imports by computed names
+(``importlib.import_module(f"...")``) cannot be read and are not edges.
+"""
+
+import ast
+import itertools
+from collections import deque
+from pathlib import Path
+
+import pytest
+from conftest import REPO
+
+PACKAGE = "dofsplat"
+
+
+def module_files(root: Path, package: str = PACKAGE) -> dict[str, Path]:
+    """Dotted module name -> file, for every .py file of ``package`` under ``root``."""
+    out = {}
+    for file in sorted((root / package).rglob("*.py")):
+        parts = list(file.relative_to(root).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        out[".".join(parts)] = file
+    return out
+
+
+def import_edges(root: Path, package: str = PACKAGE) -> dict[str, dict[str, int]]:
+    """module -> {imported module of the package: line of its first import statement}."""
+    modules = module_files(root, package)
+    edges: dict[str, dict[str, int]] = {}
+    for name, file in modules.items():
+        here = name.split(".") if file.name == "__init__.py" else name.split(".")[:-1]
+        out: dict[str, int] = {}
+        for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"), str(file))):
+            targets = []
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    # "import a.b.c" names a.b.c (or, were c no module, the nearest that is)
+                    parts = alias.name.split(".")
+                    targets += [next((".".join(parts[:n]) for n in range(len(parts), 0, -1)
+                                      if ".".join(parts[:n]) in modules), alias.name)]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = here[: len(here) - (node.level - 1)]
+                    source = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    source = node.module or ""
+                for alias in node.names:
+                    child = f"{source}.{alias.name}"
+                    targets.append(child if child in modules else source)
+            for target in targets:
+                if target in modules and target != name:
+                    out.setdefault(target, node.lineno)
+        edges[name] = out
+    return edges
+
+
+def strongly_connected(edges: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The graph's strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components = []
+    for start in sorted(edges):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(edges[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            node, successors = work[-1]
+            for nxt in successors:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = len(index)
+                    stack.append(nxt)
+                    on_stack.add(nxt)
+                    work.append((nxt, iter(sorted(edges[nxt]))))
+                    break
+                if nxt in on_stack:
+                    low[node] = min(low[node], index[nxt])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    component = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.append(member)
+                        if member == node:
+                            break
+                    if len(component) > 1:
+                        components.append(sorted(component))
+    return sorted(components)
+
+
+def shortest_cycle(edges: dict[str, dict[str, int]], start: str) -> list[str]:
+    """The shortest import path from ``start`` back to itself (breadth first), as a list that
+    begins and ends with ``start``; empty if there is none."""
+    parent: dict[str, str] = {}
+    queue = deque([start])
+    while queue:
+        node = queue.popleft()
+        for nxt in sorted(edges[node]):
+            if nxt == start:
+                path = [node]
+                while path[-1] != start:
+                    path.append(parent[path[-1]])
+                return [*reversed(path), start]
+            if nxt not in parent:
+                parent[nxt] = node
+                queue.append(nxt)
+    return []
+
+
+def cycles(edges: dict[str, dict[str, int]]) -> list[list[str]]:
+    """One shortest cycle through each module that is on a cycle, each cycle once."""
+    found, seen = [], set()
+    for component in strongly_connected(edges):
+        for module in component:
+            cycle = shortest_cycle(edges, module)
+            key = frozenset(itertools.pairwise(cycle))
+            if key not in seen:
+                seen.add(key)
+                found.append(cycle)
+    return found
+
+
+def describe(edges: dict[str, dict[str, int]], cycle: list[str], root: Path) -> str:
+    files = module_files(root)
+    steps = [f"{a} ({files[a].relative_to(root)}:{edges[a][b]})"
+             for a, b in itertools.pairwise(cycle)]
+    return " -> ".join([*steps, cycle[-1]])
+
+
+def gl_imports_of_the_reference(edges: dict[str, dict[str, int]]) -> list[str]:
+    return [f"{m} imports {t} (line {line})" for m, targets in sorted(edges.items())
+            if m == f"{PACKAGE}.gl" or m.startswith(f"{PACKAGE}.gl.")
+            for t, line in sorted(targets.items())
+            if t == f"{PACKAGE}.reference" or t.startswith(f"{PACKAGE}.reference.")]
+
+
+#: What the tree holds today (issue 14); the lead drops this mark once the branches that remove
+#: them are merged (strict: the test fails as soon as the tree is clean, so the mark cannot stay).
+TODAY = ("issue 14: cycles dofsplat.cli <-> dofsplat.batch, dofsplat.cli <-> dofsplat.viewer.app, "
+         "dofsplat.viewer.app <-> dofsplat.viewer.panel (TYPE_CHECKING), dofsplat.batch <-> "
+         "dofsplat.batch.ray_executor, dofsplat.io <-> dofsplat.io.mesh; dofsplat.gl.passes and "
+         "dofsplat.gl.renderer import dofsplat.reference.setup")
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=TODAY)
+def test_the_package_has_no_import_cycle_and_gl_does_not_import_the_reference():
+    edges = import_edges(REPO)
+    assert len(edges) > 40 and edges[f"{PACKAGE}.gl.renderer"]  # it read the package
+    problems = [f"import cycle: {describe(edges, c, REPO)}" for c in cycles(edges)]
+    problems += gl_imports_of_the_reference(edges)
+    assert not problems, "\n".join(problems)
+
+
+# --- the walker itself ------------------------------------------------------------------------
+
+def _package(root: Path, files: dict[str, str]) -> Path:
+    for name, text in files.items():
+        path = root / PACKAGE / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return root
+
+
+def test_walker_reads_every_kind_of_import(tmp_path):
+    root = _package(tmp_path, {
+        "__init__.py": "",
+        "a.py": "import dofsplat.b\nfrom dofsplat import c\nfrom dofsplat.sub import thing\n",
+        "b.py": "def f():\n    from . import c  # function level\n",
+        "c.py": "import typing\nif typing.TYPE_CHECKING:\n    from .sub.deep import X\n",
+        "sub/__init__.py": "from .deep import X\nfrom .. import a as _a\nimport os\n",
+        "sub/deep.py": "import numpy\nimport dofsplat.sub.nothing_here\n",
+    })
+    edges = import_edges(root)
+    assert edges == {
+        "dofsplat": {},
+        "dofsplat.a": {"dofsplat.b": 1, "dofsplat.c": 2, "dofsplat.sub": 3},
+        "dofsplat.b": {"dofsplat.c": 2},
+        "dofsplat.c": {"dofsplat.sub.deep": 3},
+        "dofsplat.sub": {"dofsplat.sub.deep": 1, "dofsplat.a": 2},
+        "dofsplat.sub.deep": {"dofsplat.sub": 2},
+    }
+    assert strongly_connected(edges) == [["dofsplat.a", "dofsplat.b", "dofsplat.c",
+                                          "dofsplat.sub", "dofsplat.sub.deep"]]
+    assert ["dofsplat.sub.deep", "dofsplat.sub", "dofsplat.sub.deep"] in cycles(edges)
+    assert ["dofsplat.a", "dofsplat.sub", "dofsplat.a"] in cycles(edges)
+    text = describe(edges, ["dofsplat.a", "dofsplat.sub", "dofsplat.a"], root)
+    assert text == "dofsplat.a (dofsplat/a.py:3) -> dofsplat.sub (dofsplat/sub/__init__.py:2) " \
+                   "-> dofsplat.a"
+
+
+def test_walker_passes_a_clean_package_and_flags_gl_importing_the_reference(tmp_path):
+    root = _package(tmp_path, {
+        "__init__.py": "",
+        "gl/__init__.py": "",
+        "gl/renderer.py": "from dofsplat.gl import passes\nfrom dofsplat import view\n",
+        "gl/passes.py": "import dofsplat.view\n",
+        "view.py": "",
+        "reference/__init__.py": "from dofsplat.reference.setup import splat_setup\n",
+        "reference/setup.py": "from dofsplat import view\n",
+    })
+    edges = import_edges(root)
+    assert cycles(edges) == [] and gl_imports_of_the_reference(edges) == []
+    (root / PACKAGE / "gl" / "passes.py").write_text(
+        "import dofsplat.view\n\ndef f():\n    from dofsplat.reference import setup\n")
+    assert gl_imports_of_the_reference(import_edges(root)) == [
+        "dofsplat.gl.passes imports dofsplat.reference.setup (line 4)"]
