@@ -20,7 +20,7 @@ API::
 
     band = silhouette_band(coverages, depths, k=1)     # from per-layer buffers (GL orientation)
     band = view_band(reference_view, k=1)              # a ReferenceView's layers
-    band = scene_band(scene, k=1)                      # the reference's first view, top to bottom
+    band = view_band(first_view(scene), k=1, flip=True)  # a render's (rows top to bottom)
     err = assert_images_match(got, expected, band, tol=1e-4, band_tol=0.1,
                               ties=3, tie_tol=cutoff_fragment_weight(view.screen), what="...")
 """
@@ -93,17 +93,16 @@ def view_band(view, *, k: int, flip: bool = False) -> np.ndarray:
     return np.flipud(band) if flip else band
 
 
-def scene_band(scene, *, k: int, method: str = "splat") -> np.ndarray:
-    """The silhouette band, rows top to bottom (as ``Renderer.render`` and ``render_reference``
-    return images), of the reference's first view of ``scene`` under ``method`` (method
-    postfilter: its pinhole view)."""
+def first_view(scene, method: str = "splat"):
+    """The reference's first view of ``scene`` under ``method`` (method postfilter: its pinhole
+    view), a ``dofsplat.reference.ReferenceView``: for the band and the tie weight of a whole
+    render's comparison."""
     from dofsplat.pipeline import method_views
     from dofsplat.reference import render_view
     from dofsplat.splats import scene_splats
 
     splat_set = scene_splats(scene)
-    view = method_views(scene, splat_set.anchor, method, 1)[0]
-    return view_band(render_view(scene, splat_set, view), k=k, flip=True)
+    return render_view(scene, splat_set, method_views(scene, splat_set.anchor, method, 1)[0])
 
 
 def cutoff_fragment_weight(screen) -> float:

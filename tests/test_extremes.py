@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from compare import assert_images_match, cutoff_fragment_weight, first_view, view_band
 from conftest import CARD_OVER_WALL, make_scene, psnr
 from scipy.ndimage import binary_erosion
 
@@ -56,10 +57,30 @@ def test_lens_extremes_are_finite(renderer, lens, method):
         assert image[2, 2, 3] < 0.05
 
 
+#: GPU render vs render_reference, per pixel (tests/compare.py, the tolerances of
+#: tests/test_twin.py): float32 rounding outside the silhouette band of the reference's view
+#: (1 px about its layers' coverage and depth discontinuities), up to TIES cutoff ties inside
+#: surfaces (each within one cutoff fragment's weight; measured 0-3 pixels on these 48x36
+#: views, up to 9e-4), and inside the band the bound each test had for the whole image.
+SILHOUETTE_PX, TIES, TOL = 1, 5, 1e-4
+
+
+def _render_matches_reference(renderer, scene, band_tol: float, what: str = "",
+                              max_band_fraction: float = 0.5):
+    """The GPU render against render_reference; returns the GPU image."""
+    gpu = renderer.render(scene)
+    view = first_view(scene)
+    assert_images_match(gpu, render_reference(scene), view_band(view, k=SILHOUETTE_PX, flip=True),
+                        tol=TOL, band_tol=band_tol, ties=TIES,
+                        tie_tol=1.01 * cutoff_fragment_weight(view.screen), what=what,
+                        max_band_fraction=max_band_fraction)
+    return gpu
+
+
 def test_huge_aperture_matches_reference(renderer):
-    scene = _small(aperture_radius=50.0, focus_distance=2.0)
-    gpu, ref = renderer.render(scene), render_reference(scene)
-    assert np.abs(gpu - ref).max() < 0.02
+    # Measured: at most 5e-4 outside the band (one tie), 1.3e-3 inside it.
+    _render_matches_reference(renderer, _small(aperture_radius=50.0, focus_distance=2.0),
+                              band_tol=0.02)
 
 
 def _plane_model(z, size=1.0, spacing=0.05, normal=(0.0, 0.0, 1.0), radius=None, offset=(0, 0, 0)):
@@ -84,9 +105,7 @@ def test_surfels_behind_camera_and_across_the_near_plane_are_culled(renderer):
     visible = _plane_model(z=0.0)
     for scene in (_scene_of(behind, visible), _scene_of(crossing, visible),
                   _scene_of(behind, crossing, visible, aperture_radius=0.1, focus_distance=2.0)):
-        image = _finite(renderer.render(scene))
-        ref = render_reference(scene)
-        assert np.abs(image - ref).max() < 0.05
+        image = _finite(_render_matches_reference(renderer, scene, band_tol=0.05))
         assert image[18, 24, 3] > 0.99  # the visible plane is there, unhidden by the culled ones
 
 
@@ -108,8 +127,10 @@ def test_grazing_angles_are_finite(renderer, angle_deg):
                                                        s.radius, s.color, s.alpha, s.area))
     for lens in ({}, {"aperture_radius": 0.05, "focus_distance": 1.0}):
         scene = _scene_of(model, **lens)
-        gpu = _finite(renderer.render(scene))
-        assert np.abs(gpu - render_reference(scene)).max() < 0.05
+        # The band: the plane's edges, and at 80 deg its receding, blurred coverage steps across
+        # much of the view (measured 55 %); the errors are <= 7e-6 everywhere.
+        _finite(_render_matches_reference(renderer, scene, band_tol=0.05, max_band_fraction=0.6,
+                                          what=f"{angle_deg} deg {lens}"))
 
 
 def test_sub_pixel_and_larger_than_screen_splats(renderer):
@@ -184,11 +205,13 @@ BLURRED = {"aperture_radius": 0.1, "focus_distance": 2.0}
 
 def _matches_reference(renderer, scene):
     """The GPU image (rows top to bottom), checked against the NumPy reference with the image
-    tolerances of tests/test_twin.py."""
+    tolerances of tests/test_twin.py (outside the band measured <= 1.6e-6 but for 1-3 cutoff
+    ties on the card views, <= 9.4e-4; inside it <= 8e-4)."""
     frame = renderer.views(scene)[0]
     gpu = renderer.view_layers(scene, frame).image
-    err = np.abs(gpu - render_view(scene, scene_splats(scene), frame).image).max(axis=2)
-    assert np.mean(err < 2e-3) > 0.99 and err.max() < 0.1, (np.mean(err < 2e-3), err.max())
+    ref = render_view(scene, scene_splats(scene), frame)
+    assert_images_match(gpu, ref.image, view_band(ref, k=SILHOUETTE_PX), tol=TOL, band_tol=0.1,
+                        ties=TIES, tie_tol=1.01 * cutoff_fragment_weight(ref.screen))
     return np.flipud(gpu).astype(np.float32)
 
 

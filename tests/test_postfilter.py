@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from compare import assert_images_match, first_view, view_band
 from conftest import CARD_OVER_WALL, make_scene
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
@@ -121,9 +122,13 @@ def test_render_matches_reference(renderer, lens_name):
     pinhole = render_reference(dataclasses.replace(scene, lens=Lens()), method="postfilter")
     assert np.isfinite(gpu).all()
     assert np.abs(ref - pinhole).max() > 0.05
-    err = np.abs(gpu.astype(np.float64) - ref).max(axis=2)
-    assert np.mean(err < 1e-4) > 0.99, f"{np.mean(err < 1e-4):.4f}"
-    assert err.max() < 0.02, f"max {err.max():.4f}"
+    # Outside the silhouette band of the pinhole view (1 px about its layers' coverage and
+    # depth discontinuities) the pinhole images agree to float32 rounding (tests/test_twin.py);
+    # a band pixel's difference (<= 1.7e-4 there) reaches pixels outside the band only through
+    # the blur, divided by a disc's area: 1e-4, the pass's own 2e-5 with a margin (measured
+    # <= 8e-6). Inside the band: 0.02, the old whole-image bound (measured <= 7.5e-6).
+    band = view_band(first_view(scene, "postfilter"), k=1, flip=True)
+    assert_images_match(gpu, ref, band, tol=1e-4, band_tol=0.02, what=lens_name)
 
 
 # --- Properties -----------------------------------------------------------------------------
