@@ -2,16 +2,18 @@
 
 Only the machinery is checked (keys, counts, the CoC aimed at, skipping, the metrics, the
 fragment count of the ceiling pass): frame times are never compared with thresholds in tests
-(DESIGN §7).
+(DESIGN §7). Every bench's chart is drawn: by the tiny runs, and by each ``plot_result`` on tiny
+made-up results that reach its rarer branches (skipped and failed points, no PSNR series).
+matplotlib is in the ``test`` extra, so the charts are never skipped.
 """
 
 import dataclasses
-import importlib.util
 import itertools
 import json
 
 import numpy as np
 import pytest
+from PIL import Image
 from plyfile import PlyData, PlyElement
 
 from dofsplat.bench import ceiling as bench_ceiling
@@ -43,13 +45,12 @@ def test_bench_lod_tiny_run_writes_json_and_chart(renderer, tmp_path, monkeypatc
     monkeypatch.setenv("DOFSPLAT_CACHE_DIR", str(tmp_path / "cache"))
     scan = tmp_path / "scan.ply"
     _write_scan(scan)
-    plot = importlib.util.find_spec("matplotlib") is not None
     config = dataclasses.replace(
         bench_lod.LodBenchConfig.quick(scan), mode="test", coc_px=(0.0, 8.0), width=64,
         height=48, repeats=1, point_budget_s=1.0, accum_samples=4, dense_surfels=30_000,
         frame_cap_s=1e-6,  # every blurred no-LOD point but the PSNR scene's is skipped
         psnr_frame_cap_s=600.0)
-    bench_lod.run(config, tmp_path / "out", plot=plot, renderer=renderer)
+    bench_lod.run(config, tmp_path / "out", plot=True, renderer=renderer)
 
     data = json.loads((tmp_path / "out" / "lod-test.json").read_text())
     assert set(data["machine"]) >= MACHINE_KEYS and data["machine"]["gl_renderer"]
@@ -84,8 +85,7 @@ def test_bench_lod_tiny_run_writes_json_and_chart(renderer, tmp_path, monkeypatc
     summary = data["summary"]["default"]
     assert summary["no_lod_over_lod_by_coc"]["8"] > 0 and summary["pinhole_lod_ms"] > 0
     assert summary["lod_slowest_coc_px"] in (0.0, 8.0)
-    if plot:
-        assert (tmp_path / "out" / "lod-test.png").stat().st_size > 10_000
+    _assert_png(tmp_path / "out" / "lod-test.png")
     out = capsys.readouterr().out
     assert f"default: {default['surfels']} surfels" in out
     assert "identical" in out and "200.0 dB" not in out  # the tables name identical images
@@ -130,11 +130,10 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
     monkeypatch.setenv("DOFSPLAT_CACHE_DIR", str(tmp_path / "cache"))
     scan = tmp_path / "scan.ply"
     _write_scan(scan)
-    plot = importlib.util.find_spec("matplotlib") is not None
     config = bench_trade.TradeBenchConfig(
         "test", 48, 36, reference_samples=8, accum_samples=(2, 8), lod_biases=(0.25, 1.0),
         repeats=1, point_budget_s=0.5, scan=scan)
-    bench_trade.run(config, tmp_path, plot=plot, renderer=renderer)
+    bench_trade.run(config, tmp_path, plot=True, renderer=renderer)
     data = json.loads((tmp_path / "trade-test.json").read_text())
     assert set(data["machine"]) >= MACHINE_KEYS
     assert [s["name"] for s in data["scenes"]] == ["default", "partial_occlusion", "scan",
@@ -158,10 +157,9 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
         assert s["fast"]["label"] == "splat LOD 0.25" and s["fast"]["psnr_db"]["accum_ms"] > 0
     table = bench_trade.report(data)  # accum 8 is the reference itself: "identical"
     assert table.count("| identical |") == len(data["scenes"]) and "200.00" not in table
-    if plot:
-        assert (tmp_path / "trade-test.png").stat().st_size > 10_000
-        for ax in bench_trade.trade_figure(data).axes:
-            assert not _overlapping_x_labels(ax), ax.get_title()
+    _assert_png(tmp_path / "trade-test.png")
+    for ax in bench_trade.trade_figure(data).axes:
+        assert not _overlapping_x_labels(ax), ax.get_title()
 
 
 def _overlapping_x_labels(ax) -> list[str]:
@@ -176,7 +174,6 @@ def _overlapping_x_labels(ax) -> list[str]:
     return [text for (a, text), (b, _) in itertools.pairwise(boxes) if a.x1 > b.x0]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("matplotlib") is None, reason="needs matplotlib")
 @pytest.mark.parametrize("times_ms", [[190, 260, 1100, 3500], [60, 110, 700, 2500],
                                       [12, 85, 2000, 30000], [40, 95]])
 def test_frame_time_axis_labels_do_not_overlap(times_ms):
@@ -215,11 +212,11 @@ def test_trivial_pass_shades_each_pixel_centre_inside_each_quad_once(renderer):
 
 
 def test_bench_ceiling_tiny_run(renderer, tmp_path):
-    plot = importlib.util.find_spec("matplotlib") is not None
     config = bench_ceiling.CeilingBenchConfig("test", 64, 48, repeats=1, point_budget_s=0.5,
                                               dense_surfels=None)
-    bench_ceiling.run(config, tmp_path, plot=plot, renderer=renderer)
+    bench_ceiling.run(config, tmp_path, plot=True, renderer=renderer)
     data = json.loads((tmp_path / "ceiling-test.json").read_text())
+    _assert_png(tmp_path / "ceiling-test.png")
     assert set(data["machine"]) >= MACHINE_KEYS
     pinhole, blurred = data["points"]
     assert (pinhole["blur"], blurred["blur"]) == ("pinhole", "blurred")
@@ -238,11 +235,11 @@ def test_bench_ceiling_tiny_run(renderer, tmp_path):
 # --- scale ---------------------------------------------------------------------------------------
 
 def test_bench_scale_tiny_run_measures_each_point_in_its_own_process(tmp_path):
-    plot = importlib.util.find_spec("matplotlib") is not None
     config = bench_scale.ScaleBenchConfig("test", surfel_counts=(3000,), sizes=(64,),
                                           repeats=1, point_budget_s=0.5)
-    bench_scale.run(config, tmp_path, plot=plot)
+    bench_scale.run(config, tmp_path, plot=True)
     data = json.loads((tmp_path / "scale-test.json").read_text())
+    _assert_png(tmp_path / "scale-test.png")
     assert data["machine"]["gl_renderer"] != "unknown"
     surfels, resolution = data["points"]
     assert surfels["sweep"] == "surfels" and 3000 <= surfels["surfels"] < 6000
@@ -279,3 +276,90 @@ def test_bench_accuracy_tiny_run(renderer, tmp_path):
     for label in bench_accuracy.SETTINGS:
         assert 0 < row[label]["ssim"] <= 1 and row[label]["psnr_db"] > 10
     assert len(data["notes"]) == 1 and "missing_model.toml skipped" in data["notes"][0]
+
+
+# --- the charts, on tiny made-up results ---------------------------------------------------------
+
+MACHINE = {"gl_renderer": "llvmpipe (test)"}
+
+
+def _assert_png(path, min_size=(200, 150), min_bytes=10_000):
+    """A PNG was written, is not empty (``min_bytes``: the charts hold axes, text and lines),
+    decodes, is at least ``min_size`` pixels and not one colour."""
+    assert path.stat().st_size > min_bytes, (path, path.stat().st_size)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(path) as image:
+        image.verify()
+    with Image.open(path) as image:
+        assert image.size[0] >= min_size[0] and image.size[1] >= min_size[1], image.size
+        colours = image.convert("L").getextrema()
+    assert colours[0] < colours[1]  # something was drawn on the white figure
+
+
+def _lod_point(coc, ms, skipped=False):
+    return {"coc_px": coc, "skipped": "over the cap"} if skipped else {"coc_px": coc,
+                                                                        "frame_ms": ms}
+
+
+@pytest.mark.parametrize("with_psnr", [True, False], ids=["with PSNR", "without PSNR"])
+def test_lod_chart(tmp_path, with_psnr):
+    coc = [0.0, 4.0, 16.0]
+    result = {
+        "mode": "test", "machine": MACHINE, "config": {"coc_px": coc},
+        "scenes": [{"name": "default", "surfels": 52_000, "width": 64, "height": 48,
+                    "lod": [_lod_point(c, 10.0 + c) for c in coc],
+                    "no_lod": [_lod_point(0.0, 10.0), _lod_point(4.0, 30.0),
+                               _lod_point(16.0, 0.0, skipped=True)]},
+                   {"name": "scan", "surfels": 1_200_000, "width": 64, "height": 48,
+                    "lod": [_lod_point(c, 20.0) for c in coc],
+                    "no_lod": [_lod_point(c, 0.0, skipped=True) for c in coc]}],
+        "psnr": {"scene": "default", "levels": [
+            {"coc_px": c, "accum_samples": 4, "lod_vs_accum_db": 30.0 - c,
+             "no_lod_vs_accum_db": 200.0 if c == 0 else 32.0 - c, "lod_vs_no_lod_db": None}
+            for c in coc]} if with_psnr else {},
+    }
+    _assert_png(bench_lod.plot_result(result, tmp_path / "lod.png"))
+
+
+def test_scale_chart(tmp_path):
+    def point(sweep, surfels, size, ms):
+        return {"sweep": sweep, "surfels": surfels, "width": size, "height": size,
+                "peak_rss_mib": 300.0 + surfels / 1e4, "pinhole": {"frame_ms": ms},
+                "blurred": {"frame_ms": 3 * ms}}
+
+    result = {"mode": "test", "machine": MACHINE, "points": [
+        point("surfels", 10_000, 128, 5.0), point("surfels", 100_000, 128, 40.0),
+        {"sweep": "surfels", "surfels": 1_000_000, "error": "out of memory"},
+        point("resolution", 50_000, 64, 8.0), point("resolution", 50_000, 256, 60.0)]}
+    _assert_png(bench_scale.plot_result(result, tmp_path / "scale.png"))
+
+
+def test_ceiling_chart(tmp_path):
+    def point(scene, blur, ours, trivial, draws):
+        return {"scene": scene, "blur": blur, "splats": 40_000, "ours_ms": ours,
+                "trivial_ms": trivial, "splat_draws": draws,
+                "ours_over_trivial_same_draws": ours / (trivial * draws)}
+
+    result = {"mode": "test", "machine": MACHINE,
+              "points": [point("default", "pinhole", 12.0, 2.0, 3),
+                         point("default", "blurred", 80.0, 6.0, 9)]}
+    _assert_png(bench_ceiling.plot_result(result, tmp_path / "ceiling.png"))
+
+
+def test_trade_chart(tmp_path):
+    def scene(name):
+        points = [{"label": "splat LOD 0.25", "method": "splat", "lod": True, "psnr_db": 30.0,
+                   "ssim": 0.97, "flip": 0.05, "frame_ms": 20.0},
+                  {"label": "splat no LOD", "method": "splat", "lod": False, "psnr_db": 31.0,
+                   "ssim": 0.975, "flip": 0.045, "frame_ms": 90.0},
+                  {"label": "postfilter", "method": "postfilter", "lod": True, "psnr_db": 25.0,
+                   "ssim": 0.9, "flip": 0.1, "frame_ms": 30.0},
+                  *[dict(p, label=f"accum {p['samples']}", lod=False)
+                    for p in _accum([4, 16, 64], [20.0, 30.0, 40.0])]]
+        bench_trade.mark_pareto(points)
+        return {"name": name, "surfels": 52_000, "width": 48, "height": 36, "points": points,
+                "fast": bench_trade.fast_vs_accum(points, "splat LOD 0.25")}
+
+    result = {"mode": "test", "machine": MACHINE, "config": {"reference_samples": 256},
+              "scenes": [scene("default"), scene("scan strong")]}
+    _assert_png(bench_trade.plot_result(result, tmp_path / "trade.png"))
