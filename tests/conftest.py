@@ -60,3 +60,13 @@ def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
     d = (np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]) ** 2
     mse = d[mask].mean() if mask is not None else d.mean()
     return float(10 * np.log10(1.0 / max(mse, 1e-20)))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How the ground truths of this run were had (tests/truth.py), when any was asked for."""
+    import truth
+
+    if any(truth.counts.values()):
+        terminalreporter.write_line(
+            "accum ground truths: {rendered} rendered, {disk} from the disk cache, {memory} "
+            "shared in memory (tests/truth.py)".format(**truth.counts))

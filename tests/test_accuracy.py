@@ -10,6 +10,7 @@ import dataclasses
 
 import pytest
 from conftest import psnr
+from truth import accum_truth
 
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
 
@@ -25,7 +26,7 @@ def test_fast_method_close_to_accum(renderer, name):
     path, overrides, minimum = CASES[name]
     scene = apply_overrides(load_scene(path), **overrides)
     assert scene.lens.aperture_radius > 0
-    truth = renderer.render(scene, method="accum", samples=256)
+    truth = accum_truth(renderer, scene, samples=256)
     fast = renderer.render(scene, method="splat")
     pinhole = renderer.render(dataclasses.replace(scene, lens=dataclasses.replace(
         scene.lens, aperture_radius=0.0)))

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import make_scene
 from scipy.stats import ncx2
+from truth import accum_truth
 
 from dofsplat.bench.common import aperture_for_coc
 from dofsplat.constants import DISC_PROFILE_MAX_SIGMAS, KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS
@@ -70,7 +71,7 @@ def test_point_spread_matches_the_lens(renderer):
     scene = apply_overrides(scene, aperture_radius=aperture_for_coc(scene, coc))
     fast = renderer.render(scene)
     assert renderer.stats["max_coc_px"] == pytest.approx(coc, rel=1e-3)
-    truth = renderer.render(scene, method="accum", samples=512)
+    truth = accum_truth(renderer, scene, samples=512)
     radii = (coc - 1.0, coc, coc + 1.0)
     fast_e, truth_e = _energy_within(fast, radii), _energy_within(truth, radii)
     print(f"energy within R-1, R, R+1: splat {fast_e}, accum {truth_e}")

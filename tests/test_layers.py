@@ -9,6 +9,7 @@ clearly worse where it is known to fail (partial occlusion).
 import numpy as np
 import pytest
 from conftest import make_scene, psnr
+from truth import accum_truth
 
 from dofsplat.constants import PINHOLE_LAYERS
 
@@ -33,9 +34,9 @@ def _scene(models, aperture, focus):
 
 
 def _renders(renderer, scene):
-    truth = renderer.render(scene, method="accum", samples=128)
+    truth = accum_truth(renderer, scene, samples=128)
     out = {m: renderer.render(scene, method=m) for m in ("splat", "postfilter")}
-    out["accum16"] = renderer.render(scene, method="accum", samples=16)
+    out["accum16"] = accum_truth(renderer, scene, samples=16)
     return truth, out
 
 

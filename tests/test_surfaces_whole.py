@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import make_scene, psnr
+from truth import accum_truth
 
 from dofsplat.bench.common import aperture_for_coc
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
@@ -36,7 +37,7 @@ def test_receding_floor_covers_each_pixel_once(renderer, blurred_floor):
 
 
 def test_receding_floor_against_accum(renderer, blurred_floor):
-    truth = renderer.render(blurred_floor, method="accum", samples=128)
+    truth = accum_truth(renderer, blurred_floor, samples=128)
     fast = renderer.render(blurred_floor)
     db = psnr(fast, truth)
     print(f"blurred floor: splat vs accum(128) {db:.2f} dB")  # 41 dB; 28 before the weight
@@ -58,7 +59,7 @@ def test_sharp_card_hides_a_blurred_wall(renderer):
              "rotate_deg": [90, 0, 0], "translate": [0, 0, -1.3]},
         ],
     })
-    truth = renderer.render(scene, method="accum", samples=128)
+    truth = accum_truth(renderer, scene, samples=128)
     fast = renderer.render(scene)
     assert renderer.stats["max_coc_px"] > 5.0
     h, w = fast.shape[:2]
