@@ -34,8 +34,9 @@ _SETEXT_UNDERLINE = re.compile(r"^ {0,3}(=+|-+)[ \t]*$")
 _LINE_ANCHOR = re.compile(r"^L\d+(-L\d+)?$")
 
 
-def prose_lines(text: str) -> list[tuple[int, str]]:
-    """(line number, line) outside fenced code blocks, with code spans blanked out."""
+def prose_lines(text: str, blank_code: bool = True) -> list[tuple[int, str]]:
+    """(line number, line) outside fenced code blocks, with code spans blanked out (links in
+    them are no links) unless ``blank_code`` is false (a heading's text keeps them)."""
     lines, fence = [], None
     for number, line in enumerate(text.splitlines(), 1):
         match = _FENCE.match(line)
@@ -44,8 +45,10 @@ def prose_lines(text: str) -> list[tuple[int, str]]:
         elif fence is not None:
             if match and match.group(1)[0] == fence[0] and len(match.group(1)) >= len(fence):
                 fence = None
-        else:
+        elif blank_code:
             lines.append((number, _CODE_SPAN.sub(lambda m: " " * len(m.group(0)), line)))
+        else:
+            lines.append((number, line))
     return lines
 
 
@@ -93,7 +96,7 @@ def anchors(text: str) -> set[str]:
     -2, ... as on GitHub) and explicit id/name attributes."""
     seen: dict[str, int] = {}
     out: set[str] = set()
-    prose = prose_lines(text)
+    prose = prose_lines(text, blank_code=False)
     headings = []
     for i, (number, line) in enumerate(prose):
         match = _ATX_HEADING.match(line)
@@ -175,13 +178,17 @@ def test_github_slug(heading, slug):
 
 def test_checker_finds_broken_links_and_passes_good_ones(tmp_path):
     (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "other.md").write_text("# Other page\n\nSetext title\n---\n")
+    (tmp_path / "docs" / "other.md").write_text(
+        "# Other page\n\nSetext title\n---\n\n## Level of detail (`bench lod`, `docs/lod.json`)\n"
+        "```\n# not a heading\n```\n")
     (tmp_path / "docs" / "figure.png").write_bytes(b"\x89PNG")
     (tmp_path / "code.py").write_text("x = 1\n")
     readme = tmp_path / "README.md"
     readme.write_text(
         "# Title\n\n## Usage\n\n## Usage\n\n<a id=\"custom\"></a>\n"
         "[ok](docs/other.md) [ok](docs/other.md#other-page) [ok](docs/other.md#setext-title)\n"
+        "[ok](docs/other.md#level-of-detail-bench-lod-docslodjson)\n"
+        "[bad](docs/other.md#not-a-heading)\n"
         "![ok](docs/figure.png) [ok](#usage) [ok](#usage-1) [ok](#custom) [ok](code.py#L1-L2)\n"
         "[ok](https://example.com/a?b=c#d) <https://example.org> [ok](docs)\n"
         "[ref]: docs/figure.png\n"
@@ -199,9 +206,11 @@ def test_checker_finds_broken_links_and_passes_good_ones(tmp_path):
     good = [t for t, p in problems.items() if p is None]
     bad = [t for t, p in problems.items() if p is not None]
     assert good == ["docs/other.md", "docs/other.md#other-page", "docs/other.md#setext-title",
+                    "docs/other.md#level-of-detail-bench-lod-docslodjson",
                     "docs/figure.png", "#usage", "#usage-1", "#custom", "code.py#L1-L2",
                     "https://example.com/a?b=c#d", "docs", "https://example.org",
                     "http://localhost:8265", "https://en.wikipedia.org/wiki/Bokeh_(disambiguation)"]
-    assert bad == ["docs/missing.md", "docs/missing.png", "#nowhere", "docs/other.md#usage",
+    assert bad == ["docs/other.md#not-a-heading", "docs/missing.md", "docs/missing.png",
+                   "#nowhere", "docs/other.md#usage",
                    "https://no host", "http:/example.com", "/README.md", "../outside.md",
                    "ftp://example.com", "code.py#x", "docs/gone.png", "docs/missing.svg"]
