@@ -7,10 +7,12 @@ silhouettes: where a layer's coverage or depth jumps. So a comparison is
 
 * **tight outside the band**: every pixel farther than ``k`` px from a coverage or depth
   discontinuity of the reference's own buffers agrees to ``tol`` (no "99 % of pixels" slack);
-* **looser inside it**: every band pixel agrees to the stated ``band_tol``;
+* **looser inside it**: every band pixel agrees to the stated ``band_tol`` (and, where asked, at
+  most ``max_band_outliers`` band pixels exceed ``tol``);
 
-and the band itself must stay a small part of the image (``max_band_fraction``), so that it
-cannot swallow the comparison. A failure names the worst pixels, in and out of the band.
+and the band itself may cover at most ``max_band_fraction`` of the image (default half: these
+test views are small, so their silhouettes are a large part of them), so that it cannot
+swallow the comparison. A failure names the worst pixels, in and out of the band.
 
 Cutoff ties can also fall inside a surface, far from any silhouette; each changes a pixel's
 sums by at most one fragment on the cutoff (:func:`cutoff_fragment_weight`), so a comparison
