@@ -9,7 +9,7 @@ together; deferring it only hides the cycle from the interpreter). An edge goes 
 named: ``from pkg import name`` goes to ``pkg.name`` when that is a module, else to ``pkg`` (its
 ``__init__``); the parent packages that Python initialises on the way are not edges.
 
-One pattern is no edge (as in tests/test_import_graph.py): a package's ``__init__`` importing
+One pattern is no edge: a package's ``__init__`` importing
 one of its own submodules lazily, inside a function or under ``if TYPE_CHECKING`` (the optional
 dependency a submodule needs, e.g. ``dofsplat.io`` reading a mesh with trimesh), while the
 submodule reads the package's constants: by then the package is whole, so nothing can see it
@@ -22,7 +22,6 @@ import itertools
 from collections import deque
 from pathlib import Path
 
-import pytest
 from conftest import REPO
 
 PACKAGE = "dofsplat"
@@ -182,20 +181,18 @@ def gl_imports_of_the_reference(edges: dict[str, dict[str, int]]) -> list[str]:
             if t == f"{PACKAGE}.reference" or t.startswith(f"{PACKAGE}.reference.")]
 
 
-#: What the tree holds today (issue 14); the lead drops this mark once the branches that remove
-#: them are merged (strict: the test fails as soon as the tree is clean, so the mark cannot stay).
-TODAY = ("issue 14: cycles dofsplat.cli <-> dofsplat.batch, dofsplat.cli <-> dofsplat.viewer.app, "
-         "dofsplat.viewer.app <-> dofsplat.viewer.panel (TYPE_CHECKING); dofsplat.gl.passes and "
-         "dofsplat.gl.renderer import dofsplat.reference.setup")
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=TODAY)
 def test_the_package_has_no_import_cycle_and_gl_does_not_import_the_reference():
     edges = import_edges(REPO)
     assert len(edges) > 40 and edges[f"{PACKAGE}.gl.renderer"]  # it read the package
     problems = [f"import cycle: {describe(edges, c, REPO)}" for c in cycles(edges)]
     problems += gl_imports_of_the_reference(edges)
     assert not problems, "\n".join(problems)
+
+
+def test_the_panel_sees_the_viewer_only_as_its_protocol():
+    tree = ast.parse((REPO / PACKAGE / "viewer" / "panel.py").read_text(encoding="utf-8"))
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert "dofsplat.viewer.state" in imported and "dofsplat.viewer.app" not in imported
 
 
 # --- the walker itself ------------------------------------------------------------------------
