@@ -36,6 +36,7 @@ from dofsplat.bench.common import (
 )
 from dofsplat.bench.scenes import BenchScene, default_scene, dense_scene
 from dofsplat.constants import LAYERS_PER_PASS
+from dofsplat.gl.context import on_own_context
 from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.gl.shaders import load_program, set_uniforms
@@ -53,6 +54,7 @@ class TrivialSplatPass:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int]) -> None:
         self.ctx, self.size = ctx, size
+        ctx.__enter__()  # its GL objects are made on ctx, whichever context was current
         self.program = load_program(ctx, vertex="ceiling.vert", fragment="ceiling.frag")
         self.target = ctx.texture(size, 4, dtype="f4")
         self.framebuffer = ctx.framebuffer(color_attachments=[self.target])
@@ -60,6 +62,7 @@ class TrivialSplatPass:
         self.vao: moderngl.VertexArray | None = None
         self.count = 0
 
+    @on_own_context
     def upload(self, center_px: np.ndarray, half_extent_px: np.ndarray) -> None:
         self.release_quads()
         rows = np.ascontiguousarray(np.hstack([center_px, half_extent_px]), np.float32)
@@ -68,6 +71,7 @@ class TrivialSplatPass:
         self.vao = self.ctx.vertex_array(
             self.program, [(self.quads, "2f 2f/i", "in_center_px", "in_half_extent_px")])
 
+    @on_own_context
     def draw(self) -> None:
         self.framebuffer.use()
         self.framebuffer.clear(0.0, 0.0, 0.0, 0.0)
@@ -79,10 +83,12 @@ class TrivialSplatPass:
             self.vao.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=self.count)
         self.ctx.disable(moderngl.BLEND)
 
+    @on_own_context
     def fragments(self) -> float:
         """Fragments shaded by the last draw (the blended alpha, summed)."""
         return float(read_texture(self.target)[..., 3].astype(np.float64).sum())
 
+    @on_own_context
     def time_ms(self, repeats: int) -> float:
         """Median of ``repeats`` draws after one warm-up, each to ``ctx.finish()``."""
         times = []
@@ -94,12 +100,14 @@ class TrivialSplatPass:
                 times.append(1e3 * (time.perf_counter() - start))
         return statistics.median(times)
 
+    @on_own_context
     def release_quads(self) -> None:
         for obj in (self.vao, self.quads):
             if obj is not None:
                 obj.release()
         self.vao = self.quads = None
 
+    @on_own_context
     def release(self) -> None:
         self.release_quads()
         self.framebuffer.release()

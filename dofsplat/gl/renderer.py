@@ -5,7 +5,6 @@ centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sampl
 ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
 """
 
-import functools
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -16,7 +15,7 @@ import numpy as np
 from dofsplat import progress
 from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
-from dofsplat.gl.context import create_headless_context, gl_renderer
+from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
 from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
     LayerPasses,
@@ -51,20 +50,6 @@ class ViewLayers:
     color_weights: list[np.ndarray] = field(default_factory=list)
     depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
     image: np.ndarray | None = None
-
-
-def _on_own_context(method):
-    """Make the Renderer's context current before a method runs: a process may hold several
-    contexts (a second Renderer, the viewer's window), and GL calls go to whichever one is
-    current. It stays current afterwards (like a freshly created context), so that code using
-    ``renderer.ctx`` directly keeps working."""
-
-    @functools.wraps(method)
-    def wrapper(self, *args, **kwargs):
-        self.ctx.__enter__()
-        return method(self, *args, **kwargs)
-
-    return wrapper
 
 
 class Renderer:
@@ -156,7 +141,7 @@ class Renderer:
             keep.image = read_texture(image)
         return image, len(used)
 
-    @_on_own_context
+    @on_own_context
     def render_view(self, scene: Scene, view: View) -> tuple[np.ndarray, int]:
         """One view of ``scene`` (one of ``views``: e.g. a lens sample of "accum") as (H, W, 4)
         float32 linear RGBA, rows top to bottom, and the number of layers it used. The image is
@@ -166,14 +151,14 @@ class Renderer:
         texture, layers = self._render_view(scene, view)
         return np.flipud(read_texture(texture)), layers
 
-    @_on_own_context
+    @on_own_context
     def view_layers(self, scene: Scene, view: View) -> ViewLayers:
         """Every layer of one view read back (for tests and debugging)."""
         keep = ViewLayers()
         self._render_view(scene, view, keep)
         return keep
 
-    @_on_own_context
+    @on_own_context
     def setup(self, scene: Scene, view: View) -> ScreenSplats:
         """The setup stage's per-splat outputs (transform feedback), for tests."""
         splat_set = self._upload(scene)
@@ -181,12 +166,12 @@ class Renderer:
             self._setup_pass = SetupPass(self.ctx)
         return self._setup_pass.run(self._geometry, view, splat_set.ranges)
 
-    @_on_own_context
+    @on_own_context
     def draw_list(self, scene: Scene, view: View) -> DrawList:
         """The records a view draws, as rows of the uploaded splats (those ``setup`` returns)."""
         return draw_list(self._upload(scene), view)
 
-    @_on_own_context
+    @on_own_context
     def views(self, scene: Scene, method: str | None = None, samples: int | None = None):
         splat_set = self._upload(scene)
         return method_views(
@@ -194,7 +179,7 @@ class Renderer:
         )
 
     # --- a whole image -----------------------------------------------------------------------
-    @_on_own_context
+    @on_own_context
     def render(self, scene: Scene, *, method: str | None = None, samples: int | None = None,
                repeat: int = 0) -> np.ndarray:
         """The image of ``scene`` as (H, W, 4) float32 linear RGBA, rows top to bottom.
@@ -287,7 +272,7 @@ class Renderer:
             "height": scene.camera.height,
         }
 
-    @_on_own_context
+    @on_own_context
     def release(self) -> None:
         """Free the uploaded splats, their host copies and the layer targets (the programs
         stay); the next render uploads again."""
