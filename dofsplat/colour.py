@@ -8,10 +8,19 @@ import numpy as np
 DEFAULT_GREY = 0.8
 
 
+#: The sRGB decode (IEC 61966-2-1): linear below the threshold (slope 1/12.92), else
+#: ((c + offset) / (1 + offset))^gamma. Named once: splat.vert decodes capture colours with them.
+SRGB_DECODE_THRESHOLD = 0.04045
+SRGB_LINEAR_SLOPE = 12.92
+SRGB_OFFSET = 0.055
+SRGB_GAMMA = 2.4
+
+
 def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
-    """The exact sRGB EOTF (IEC 61966-2-1) on values in [0, 1]."""
+    """The exact sRGB EOTF (IEC 61966-2-1) on values in [0, 1] (and its curve beyond 1)."""
     c = np.asarray(encoded, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.where(c <= SRGB_DECODE_THRESHOLD, c / SRGB_LINEAR_SLOPE,
+                    ((c + SRGB_OFFSET) / (1 + SRGB_OFFSET)) ** SRGB_GAMMA)
 
 
 def linear_to_srgb(linear: np.ndarray) -> np.ndarray:

@@ -6,6 +6,9 @@ shader as ``#define``s, so GLSL never repeats a literal from this file.
 
 import math
 
+from dofsplat.captures.sh import SH_C0, SH_C1, SH_C2, SH_C3, SH_COLOR_OFFSET
+from dofsplat.colour import SRGB_DECODE_THRESHOLD, SRGB_GAMMA, SRGB_LINEAR_SLOPE, SRGB_OFFSET
+
 # --- Reconstruction kernel -------------------------------------------------------------------
 #: Standard deviation of a surfel's tangent-plane Gaussian per unit of its disc radius.
 #: radius/sqrt(2) keeps the ripple of the kernel sum on jittered samples at a few percent
@@ -129,6 +132,17 @@ LAYER_MERGE_RANGES = 0.5
 #: instead of 0.25 lost 0.5-1.5 dB.
 MERGE_COVERAGE_SLACK = 0.25
 
+# --- Alpha compositing (render.compositing = "alpha": captures) -------------------------
+#: Largest opacity of one fragment (3D Gaussian Splatting's cap): the front-to-back product of
+#: (1 - alpha) never reaches 0, as in the captures' own rasteriser.
+ALPHA_MAX = 0.99
+#: Width in texels of the RGB32F table of a capture's spherical-harmonic coefficients (record i's
+#: coefficient k is texel i * K + k, row-major): 4096 x 4096 texels hold 10^6 splats at degree 3
+#: within llvmpipe's 16384-texel side.
+SH_TABLE_WIDTH = 4096
+#: Texture unit of that table in every splat program (past the profile table's).
+SH_TABLE_UNIT = 9
+
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the
 #: view's blur variance (sigma_dof^2 + prefilter). 0.25 (LOD sigma <= half the DOF sigma) cost
@@ -183,6 +197,17 @@ GLSL_DEFINES: dict[str, float | int] = {
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,
     "MAX_LIGHTS": MAX_LIGHTS,
+    "ALPHA_MAX": ALPHA_MAX,
+    "SH_TABLE_WIDTH": SH_TABLE_WIDTH,
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
     "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,
 }
+# The spherical-harmonic basis of captures (dofsplat.captures.sh) and the sRGB decode
+# (dofsplat.colour), defined there: splat.vert evaluates capture colours with them.
+GLSL_DEFINES.update({
+    "SH_C0": SH_C0, "SH_C1": SH_C1, "SH_COLOR_OFFSET": SH_COLOR_OFFSET,
+    **{f"SH_C2_{i}": c for i, c in enumerate(SH_C2)},
+    **{f"SH_C3_{i}": c for i, c in enumerate(SH_C3)},
+    "SRGB_DECODE_THRESHOLD": SRGB_DECODE_THRESHOLD, "SRGB_LINEAR_SLOPE": SRGB_LINEAR_SLOPE,
+    "SRGB_OFFSET": SRGB_OFFSET, "SRGB_GAMMA": SRGB_GAMMA,
+})

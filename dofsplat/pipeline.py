@@ -14,7 +14,8 @@ from dofsplat.view import View, lens_samples, make_view
 
 def scene_is_opaque(scene: Scene) -> bool:
     return all(
-        m.opacity >= 1.0 and (len(m.surfels) == 0 or float(m.surfels.alpha.min()) >= 1.0)
+        m.opacity >= 1.0 and m.capture is None
+        and (len(m.surfels) == 0 or float(m.surfels.alpha.min()) >= 1.0)
         for m in scene.models
     )
 
@@ -92,3 +93,14 @@ def draw_list(splat_set: SplatSet, view: View) -> DrawList:
         per_level[: len(counts)] += counts
     indices = np.concatenate(parts) if parts else np.zeros(0, np.uint32)
     return DrawList(indices, ranges, [int(c) for c in per_level])
+
+
+def depth_order(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.ndarray:
+    """The records of a draw list (``indices``) that lie between the view's near and far
+    depths, nearest centre view depth first: the order alpha compositing draws them in (the
+    GPU's draw list and the NumPy twin's alike). Stable: ties keep their draw-list order."""
+    m = view.view_from_local
+    position = splat_set.splats["position"][indices].astype(np.float64)
+    depth = -(position @ m[2, :3] + m[2, 3])
+    keep = (depth >= view.near) & (depth <= view.far)
+    return indices[keep][np.argsort(depth[keep], kind="stable")]

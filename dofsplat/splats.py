@@ -1,15 +1,23 @@
 """Scene models -> the per-splat arrays the GL passes and the NumPy reference consume.
 
-One splat is 15 float32: position (local: world minus the scene anchor), the two tangent axes
+One splat is 18 float32: position (local: world minus the scene anchor), the two tangent axes
 scaled by the reconstruction sigmas (V^r = [u v][u v]^T, so elliptical LOD nodes fit the same
-layout), linear colour, opacity (surfel alpha times model opacity), area weight and the
-isotropic LOD blur variance of a coarse node (0 for a surfel).
+layout), a third axis (0 for a surfel; a capture's Gaussian has the covariance
+[u v w][u v w]^T, its axes the columns of R diag(scale)), linear colour, opacity (surfel alpha
+or Gaussian opacity, times model opacity), area weight and the isotropic LOD blur variance of a
+coarse node (0 for a surfel).
+
+A capture's colours are view-dependent: its records' colour is 0 and its spherical-harmonic
+coefficients travel beside the records (``SplatSet.sh``, row i for record i), evaluated per view
+by the setup stage.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from dofsplat.captures import Capture
+from dofsplat.captures.rotation import quaternion_to_matrix
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.lod import Hierarchy, load_or_build
 from dofsplat.scene import Model, Scene
@@ -19,6 +27,7 @@ SPLAT_FIELDS = (
     ("position", 3),
     ("axis_u", 3),
     ("axis_v", 3),
+    ("axis_w", 3),
     ("color", 3),
     ("opacity", 1),
     ("area", 1),
@@ -49,6 +58,8 @@ class SplatSet:
     anchor: np.ndarray  # (3,) float64 world position that local coordinates are relative to
     splats: np.ndarray  # structured array of SPLAT_DTYPE
     ranges: list[ModelRange]
+    #: (N, K, 3) float32 SH coefficients of every record (captures), or None (surfels)
+    sh: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.splats)
@@ -90,12 +101,32 @@ def hierarchy_splats(h: Hierarchy, anchor: np.ndarray, opacity: float = 1.0) -> 
     return out
 
 
+def capture_splats(capture: Capture, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
+    """Splat records for a capture's Gaussians: axes u, v, w the columns of R diag(scale)."""
+    out = np.zeros(len(capture), SPLAT_DTYPE)
+    for start in range(0, len(capture), RECORD_BATCH):
+        part = slice(start, start + RECORD_BATCH)
+        rows = out[part]
+        axes = quaternion_to_matrix(capture.rotation[part]) * capture.scale[part, None, :]
+        rows["position"] = capture.position[part] - anchor
+        for k, name in enumerate(("axis_u", "axis_v", "axis_w")):
+            rows[name] = axes[:, :, k]
+        rows["opacity"] = (capture.opacity[part] * opacity)[:, None]
+    return out
+
+
 def scene_splats(scene: Scene, lod: bool | None = None) -> SplatSet:
     """The splat records of every model: its surfels, or with ``lod`` (default: the scene's
-    setting) all nodes of its hierarchy, level 0 first."""
+    setting) all nodes of its hierarchy, level 0 first; a capture's Gaussians (no LOD), their
+    SH coefficients in ``sh``. A scene mixing captures and surfels is refused
+    (:meth:`Scene.compositing`)."""
     lod = scene.render.lod if lod is None else lod
+    scene.compositing()  # a one-line error for a mix of captures and surfels
     lo, hi = scene.bounds()
     anchor = 0.5 * (lo + hi)
+    captures = [m.capture for m in scene.models if m.capture is not None]
+    if captures:
+        return _capture_set(scene, captures, anchor)
     parts, ranges, first = [], [], 0
     for model in scene.models:
         if lod:
@@ -111,3 +142,18 @@ def scene_splats(scene: Scene, lod: bool | None = None) -> SplatSet:
     else:
         splats = np.concatenate(parts) if parts else np.zeros(0, SPLAT_DTYPE)
     return SplatSet(anchor, splats, ranges)
+
+
+def _capture_set(scene: Scene, captures: list[Capture], anchor: np.ndarray) -> SplatSet:
+    """The records of a scene of captures, their coefficients padded with zeros (which add
+    nothing) to the highest degree among them."""
+    count = max(c.sh.shape[1] for c in captures)
+    sh = [np.pad(c.sh, ((0, 0), (0, count - c.sh.shape[1]), (0, 0))) for c in captures]
+    parts, ranges, first = [], [], 0
+    for model in scene.models:
+        parts.append(capture_splats(model.capture, anchor, model.opacity))
+        ranges.append(ModelRange(first, len(parts[-1]), model))
+        first += len(parts[-1])
+    if len(parts) == 1:
+        return SplatSet(anchor, parts[0], ranges, sh[0])
+    return SplatSet(anchor, np.concatenate(parts), ranges, np.concatenate(sh))

@@ -39,6 +39,9 @@ class View:
     lod_bias: float | None = None  # None: draw level 0 (no LOD selection in this view)
     lod_footprint_px: float = 0.0  # LOD also where a node's footprint sigma is this small (px)
     depth_range_scale: float = 1.0  # multiplies each splat's same-surface depth range
+    #: render.compositing "alpha": the alpha setup (no culling, shading or lens-shear weight,
+    #: peak opacity 1 unblurred) and the sorted alpha-compositing pass instead of the layers
+    alpha_compositing: bool = False
 
     @property
     def depth_scale(self) -> float:
@@ -95,6 +98,7 @@ def make_view(
         lod_bias=scene.render.lod_bias if scene.render.lod and with_coc else None,
         lod_footprint_px=scene.render.lod_footprint_px,
         depth_range_scale=scene.render.depth_range_scale,
+        alpha_compositing=scene.compositing() == "alpha",
     )
 
 

@@ -1,11 +1,14 @@
 // Splat setup (NumPy twin: dofsplat.reference.setup.splat_setup). Per surfel: cull, shade,
 // project, build the CoC-blurred screen kernel (its conic, amplitude and disc radius in kernel
 // sigmas, see kernel_shape()), a conservative screen bound, and the same-surface depth range.
+// With alpha_compositing (a capture's Gaussians): no back-face culling or shading, the colour
+// from the splat's SH coefficients, no lens-shear weight, and the amplitude of alpha_amplitude().
 #include "common.glsl"
 
 in vec3 in_position;  // local coordinates (world minus anchor), so far-away scenes keep precision
 in vec3 in_axis_u;    // tangent axes scaled by the reconstruction sigmas: V^r = [u v][u v]^T
 in vec3 in_axis_v;
+in vec3 in_axis_w;    // a capture's third axis (0 for a surfel): covariance [u v w][u v w]^T
 in vec3 in_color;     // linear RGB
 in float in_opacity;
 in float in_area;     // area weight A_k
@@ -21,6 +24,14 @@ uniform bool disc_kernel;  // render.kernel: the lens's disc (true) or a Gaussia
 uniform float prefilter_variance;
 uniform float depth_range_scale;  // the user's scale of the same-surface range (epsilon)
 uniform bool two_sided;
+uniform bool alpha_compositing;  // render.compositing "alpha"
+
+// A capture's SH coefficients (dofsplat.splats.SplatSet.sh): record i's coefficient k is texel
+// i * sh_count + k of this RGB32F table, row-major, SH_TABLE_WIDTH texels a row; sh_count = 0:
+// no table, the record's colour. Indexed by gl_VertexID: the record (the draw list's index, or
+// the transform feedback's vertex), as the one-buffer draw of captures has it.
+uniform int sh_count;
+uniform sampler2D sh_table;
 
 // Per-surfel Phong (shading 1) or the surfel colour as is (shading 0).
 uniform int shading;
@@ -47,6 +58,40 @@ vec3 shade(vec3 n, vec3 to_eye) {
         c += light_color[i] * (lambert * in_color + specular * spec);
     }
     return c;
+}
+
+vec3 sh_coefficient(int k) {
+    int i = gl_VertexID * sh_count + k;
+    return texelFetch(sh_table, ivec2(i % SH_TABLE_WIDTH, i / SH_TABLE_WIDTH), 0).rgb;
+}
+
+// The linear colour of a capture's splat seen along d (unit, eye to splat): the 3DGS display
+// colour max(0.5 + sum_k sh_k Y_k(d), 0) (dofsplat.captures.sh, its basis and signs), then the
+// sRGB decode (dofsplat.colour.srgb_to_linear). Twin: dofsplat.reference.setup.capture_color.
+vec3 capture_color(vec3 d) {
+    vec3 c = SH_C0 * sh_coefficient(0);
+    if (sh_count >= 4) {
+        c += -SH_C1 * d.y * sh_coefficient(1) + SH_C1 * d.z * sh_coefficient(2)
+           - SH_C1 * d.x * sh_coefficient(3);
+    }
+    if (sh_count >= 9) {
+        float xx = d.x * d.x, yy = d.y * d.y, zz = d.z * d.z;
+        c += SH_C2_0 * d.x * d.y * sh_coefficient(4) + SH_C2_1 * d.y * d.z * sh_coefficient(5)
+           + SH_C2_2 * (2.0 * zz - xx - yy) * sh_coefficient(6)
+           + SH_C2_3 * d.x * d.z * sh_coefficient(7) + SH_C2_4 * (xx - yy) * sh_coefficient(8);
+        if (sh_count >= 16) {
+            c += SH_C3_0 * d.y * (3.0 * xx - yy) * sh_coefficient(9)
+               + SH_C3_1 * d.x * d.y * d.z * sh_coefficient(10)
+               + SH_C3_2 * d.y * (4.0 * zz - xx - yy) * sh_coefficient(11)
+               + SH_C3_3 * d.z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh_coefficient(12)
+               + SH_C3_4 * d.x * (4.0 * zz - xx - yy) * sh_coefficient(13)
+               + SH_C3_5 * d.z * (xx - yy) * sh_coefficient(14)
+               + SH_C3_6 * d.x * (xx - 3.0 * yy) * sh_coefficient(15);
+        }
+    }
+    vec3 display = max(c + SH_COLOR_OFFSET, 0.0);
+    return mix(pow((display + SRGB_OFFSET) / (1.0 + SRGB_OFFSET), vec3(SRGB_GAMMA)),
+               display / SRGB_LINEAR_SLOPE, lessThanEqual(display, vec3(SRGB_DECODE_THRESHOLD)));
 }
 
 // The CoC-blurred kernel of a splat whose un-blurred footprint has covariance V0 (px^2) under a
@@ -101,6 +146,7 @@ void main() {
     vec3 eye = (view_from_local * vec4(in_position, 1.0)).xyz;
     vec3 eu = mat3(view_from_local) * in_axis_u;
     vec3 ev = mat3(view_from_local) * in_axis_v;
+    vec3 ew = mat3(view_from_local) * in_axis_w;
     float z = -eye.z;
     // Culled splats still get finite outputs: the maths below uses a depth clamped to near.
     float zc = max(z, near_depth);
@@ -113,12 +159,13 @@ void main() {
     if (facing < 0.0 && two_sided) { normal = -normal; facing = -facing; }
 
     // Culling: behind the camera or crossing the near plane, beyond far, back-facing.
-    bool visible = z >= near_depth && z <= far_depth && facing >= 0.0;
+    bool visible = z >= near_depth && z <= far_depth && (facing >= 0.0 || alpha_compositing);
 
     // J: tangent coordinates (in sigma units) -> pixels, the projection linearised at the centre.
     vec3 row_x = (eta / zc) * vec3(1.0, 0.0, eye.x / zc);
     vec3 row_y = (eta / zc) * vec3(0.0, 1.0, eye.y / zc);
     mat2 J = mat2(dot(row_x, eu), dot(row_y, eu), dot(row_x, ev), dot(row_y, ev));  // columns
+    vec2 jw = vec2(dot(row_x, ew), dot(row_y, ew));
     float coc_px = coc_per_inverse_depth * abs(1.0 / zc - inverse_focus);
     // A coarse LOD node's own blur in pixels^2: lambda_max of J J^T for unit tangents times its
     // isotropic LOD variance (DESIGN §3 "LOD").
@@ -128,7 +175,9 @@ void main() {
     mat2 JJ_unit = J_unit * transpose(J_unit);
     float half_trace = 0.5 * (JJ_unit[0][0] + JJ_unit[1][1]);
     float lambda_max = half_trace + sqrt(max(half_trace * half_trace - determinant(JJ_unit), 0.0));
-    mat2 V0 = J * transpose(J) + prefilter_variance * mat2(1.0);
+    // The EWA projection J (u u^T + v v^T + w w^T) J^T of the 3D Gaussian (w = 0: a surfel,
+    // whose terms then add exact zeros), plus the prefilter.
+    mat2 V0 = J * transpose(J) + outerProduct(jw, jw) + prefilter_variance * mat2(1.0);
     vec4 shape = kernel_shape(V0, coc_px, in_lod_variance * lambda_max);
     mat2 V = mat2(shape.x, shape.y, shape.y, shape.z);  // the kernel's shape, px^2
     float det_v = V[0][0] * V[1][1] - V[0][1] * V[1][0];
@@ -140,11 +189,16 @@ void main() {
     vs_splat.center_px = project_px(vec3(eye.xy, -zc));
     vs_quad.screen_covariance = vec3(V[0][0], V[0][1], V[1][1]);
     vs_splat.conic = vec3(V[1][1], -V[0][1], V[0][0]) / det_v;
-    vs_splat.amplitude = in_area * det_j_unit
-                       / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
+    // Alpha: peak 1 unblurred (3DGS's alpha = opacity G(d)); under blur the unblurred kernel's
+    // integral, sqrt(det V0) / sqrt(det V). Surface: the area weight's share of coverage.
+    vs_splat.amplitude = alpha_compositing ? sqrt(max(determinant(V0), 0.0) / det_v)
+                       : in_area * det_j_unit
+                         / (6.283185307179586 * sqrt(det_v) * KERNEL_TRUNCATED_MASS);
     vs_splat.disc_radius_sigmas = shape.w;
     vec3 eye_normal = mat3(view_from_local) * normal;
-    vs_splat.coc_weight_slope = coc_weight_slope(eye, eye_normal, zc, coc_px, V0);
+    // Alpha compositing keeps each splat's integrated opacity: no lens-shear weight.
+    vs_splat.coc_weight_slope = alpha_compositing ? vec2(0.0)
+                              : coc_weight_slope(eye, eye_normal, zc, coc_px, V0);
     vs_quad.half_extent_px = min((shape.w + KERNEL_CUTOFF_SIGMA) * sqrt(vec2(V[0][0], V[1][1])),
                                  MAX_BOUND_VIEWPORTS * viewport_px);
     visible = visible && all(lessThan(abs(vs_splat.center_px - 0.5 * viewport_px),
@@ -166,7 +220,8 @@ void main() {
     // contributions to one pixel span, from splats up to a CoC radius away along its slope.
     vs_splat.merge_range = depth_range_scale * angle_factor * (extent + coc_extent);
 
-    vs_splat.color = shade(normal, to_eye);
+    vs_splat.color = sh_count > 0 ? capture_color(-to_eye)
+                   : alpha_compositing ? in_color : shade(normal, to_eye);
     vs_splat.opacity = in_opacity;
     vs_splat.view_depth = z;
     vs_splat.eye_position = eye;

@@ -151,7 +151,7 @@ def coc_per_aperture(scene: Scene) -> float:
     gives a largest CoC of R pixels (DESIGN §1, R(z) = eta a |1/z - 1/P|)."""
     cam = scene.camera
     unit_aperture = dataclasses.replace(scene.lens, aperture_radius=1.0)
-    return max_coc_radius_px((m.surfels.position for m in scene.models), cam.view_matrix(), cam,
+    return max_coc_radius_px((m.positions for m in scene.models), cam.view_matrix(), cam,
                              unit_aperture)
 
 

@@ -1,6 +1,6 @@
 """The GL passes, one program per pass and variant. Each has a NumPy twin of the same name in
 ``dofsplat.reference`` (setup -> splat_setup, visibility -> visibility_pass, accumulation ->
-accumulation_pass, resolve -> resolve_pass)."""
+accumulation_pass, resolve -> resolve_pass, alpha composite -> alpha_composite_pass)."""
 
 import itertools
 from dataclasses import asdict, dataclass
@@ -9,8 +9,15 @@ import moderngl
 import numpy as np
 
 from dofsplat import progress
-from dofsplat.constants import DISC_PROFILE_UNIT, EMPTY_DEPTH, MAX_LAYERS
+from dofsplat.constants import (
+    DISC_PROFILE_UNIT,
+    EMPTY_DEPTH,
+    MAX_LAYERS,
+    SH_TABLE_UNIT,
+    SH_TABLE_WIDTH,
+)
 from dofsplat.disc_profile import disc_profile_table
+from dofsplat.errors import DofsplatError
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.scene import Model
 from dofsplat.screen_splats import (
@@ -55,6 +62,7 @@ def view_uniforms(view: View) -> dict[str, object]:
         "light_vector": view.light_vector,
         "light_color": view.light_color,
         "depth_scale": view.depth_scale,
+        "alpha_compositing": view.alpha_compositing,
     }
 
 
@@ -101,9 +109,11 @@ class SplatGeometry:
     """
 
     def __init__(self, ctx: moderngl.Context, records: np.ndarray,
-                 max_buffer_bytes: int = MAX_BUFFER_BYTES) -> None:
+                 max_buffer_bytes: int = MAX_BUFFER_BYTES, sh: np.ndarray | None = None) -> None:
         self.ctx = ctx
         self.count = len(records)
+        self.sh_count = 0 if sh is None else sh.shape[1]
+        self.sh_table = None if sh is None else _sh_table(ctx, sh)
         per_chunk = max(1, max_buffer_bytes // records.dtype.itemsize)
         self.record_bounds = [*range(0, self.count, per_chunk), self.count]
         if self.count == 0:  # a zero-size buffer is invalid in GL: one chunk, one dummy record
@@ -150,16 +160,40 @@ class SplatGeometry:
             )
         return self._arrays[key]
 
+    def bind_sh(self, program: moderngl.Program) -> None:
+        """Bind the SH table (captures) and tell ``program`` its coefficients per record."""
+        if self.sh_table is not None:
+            self.sh_table.use(location=SH_TABLE_UNIT)
+        set_uniforms(program, {"sh_count": self.sh_count, "sh_table": SH_TABLE_UNIT})
+
     def release(self) -> None:
         for vao in self._arrays.values():
             vao.release()
         for buffer in (*self.buffers, *self.index_buffers):
             buffer.release()
+        if self.sh_table is not None:
+            self.sh_table.release()
+
+
+def _sh_table(ctx: moderngl.Context, sh: np.ndarray) -> moderngl.Texture:
+    """The (N, K, 3) coefficients as an RGB32F texture, SH_TABLE_WIDTH texels a row (splat.vert's
+    sh_coefficient()); a one-line error where the implementation's largest side is too small."""
+    texels = sh.reshape(-1, 3)
+    rows = max(1, -(-len(texels) // SH_TABLE_WIDTH))
+    if rows > ctx.info["GL_MAX_TEXTURE_SIZE"]:
+        raise DofsplatError(f"{len(sh)} splats of {sh.shape[1]} SH coefficients need an SH table "
+                            f"of {rows} rows, beyond this GL's {ctx.info['GL_MAX_TEXTURE_SIZE']}")
+    table = np.zeros((rows * SH_TABLE_WIDTH, 3), np.float32)
+    table[:len(texels)] = texels
+    tex = ctx.texture((SH_TABLE_WIDTH, rows), 3, table, dtype="f4")
+    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    return tex
 
 
 def draw_splats(program, geometry: SplatGeometry, frame_values: dict, ranges) -> None:
     """Draw every model's share of the draw list with its material uniforms."""
     set_uniforms(program, frame_values)
+    geometry.bind_sh(program)
     for r in ranges:
         if r.count:
             set_uniforms(program, material_uniforms(r.model))
@@ -184,6 +218,7 @@ class SetupPass:
         out = self.ctx.buffer(reserve=per_batch * row_bytes)
         rows = np.empty((geometry.count, SETUP_FLOATS), np.float32)
         set_uniforms(self.program, view_uniforms(view))
+        geometry.bind_sh(self.program)
         self.framebuffer.use()
         for r in ranges:
             set_uniforms(self.program, material_uniforms(r.model))
@@ -377,6 +412,86 @@ class ResolvePass:
         })
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         return tex
+
+
+@dataclass
+class AlphaTarget:
+    """The alpha pass's RGBA32F targets: (sum T alpha c, A) and (sum T alpha z, 0, 0, A), A the
+    composited opacity 1 - T; the second is the postfilter's depth (its .a / .r the inverse of
+    the opacity-weighted mean depth, as a layer's sum rho / sum rho z)."""
+
+    image: moderngl.Texture
+    depth: moderngl.Texture
+    fbo: moderngl.Framebuffer
+
+    # What the postfilter reads of a layer (LayerTarget): the weight in .a of the first, the
+    # weighted depth in .r of the second; the depth target holds both.
+    @property
+    def color_weight(self) -> moderngl.Texture:
+        return self.depth
+
+    @property
+    def depth_opacity_range(self) -> moderngl.Texture:
+        return self.depth
+
+    def release(self) -> None:
+        for obj in (self.fbo, self.image, self.depth):
+            obj.release()
+
+
+class AlphaPass:
+    """Alpha compositing (NumPy twin: dofsplat.reference.alpha.alpha_composite_pass): the draw
+    list, sorted nearest first, drawn in one pass with premultiplied (alpha c, alpha) blended
+    front to back ("under": dst += (1 - dst.a) src) into targets cleared to 0 (GL blends in
+    primitive order), then the background under it all (rgb += (1 - A) background, A kept)."""
+
+    def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
+        self.ctx = ctx
+        self.disc_profile = disc_profile
+        self.program = load_program(ctx, vertex="splat.vert", geometry="splat.geom",
+                                    fragment="alpha_composite.frag")
+        self.background = load_program(ctx, vertex="fullscreen.vert",
+                                       fragment="alpha_background.frag")
+        self.background_vao = ctx.vertex_array(self.background, [])
+        self._targets: dict[tuple[int, int], AlphaTarget] = {}
+
+    def target(self, size: tuple[int, int]) -> AlphaTarget:
+        if size not in self._targets:
+            image = self.ctx.texture(size, 4, dtype="f4")
+            depth = self.ctx.texture(size, 4, dtype="f4")
+            for tex in (image, depth):
+                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
+        return self._targets[size]
+
+    def run(self, geometry: SplatGeometry, frame_values: dict, count: int,
+            size: tuple[int, int], background) -> AlphaTarget:
+        """Composite the first ``count`` entries of the uploaded draw list (in that order)."""
+        ctx = self.ctx
+        target = self.target(size)
+        target.fbo.use()
+        target.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_equation = moderngl.FUNC_ADD
+        ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
+        self.disc_profile.use(location=DISC_PROFILE_UNIT)
+        set_uniforms(self.program, {**frame_values, "disc_profile_table": DISC_PROFILE_UNIT})
+        geometry.bind_sh(self.program)
+        if count:
+            geometry.vertex_array(self.program, 0).render(moderngl.POINTS, vertices=count)
+        # The background under the splats: colour weighted by 1 - A, the opacity A kept.
+        ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
+        set_uniforms(self.background, {"background": tuple(float(c) for c in background)})
+        self.background_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.disable(moderngl.BLEND)
+        return target
+
+    def release(self) -> None:
+        for target in self._targets.values():
+            target.release()
+        self._targets = {}
 
 
 def read_texture(tex: moderngl.Texture) -> np.ndarray:

@@ -17,7 +17,7 @@ import math
 import moderngl
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
-from dofsplat.gl.passes import LayerTarget
+from dofsplat.gl.passes import AlphaTarget, LayerTarget
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.scene.camera import Lens
 from dofsplat.view import View
@@ -76,13 +76,14 @@ class PostfilterPass:
             self._targets[size] = _Targets(self.ctx, size)
         return self._targets[size]
 
-    def run(self, image: moderngl.Texture, layer: LayerTarget, view: View,
+    def run(self, image: moderngl.Texture, layer: LayerTarget | AlphaTarget, view: View,
             lens: Lens) -> moderngl.Texture:
         """The blurred ``image`` (RGBA32F, same size; alpha blurred like the colour).
 
         The CoC comes from ``lens`` and the focal length ``view.eta``: the pinhole frame that
         rendered ``image`` has its own per-splat CoC switched off. View depth is the first
-        layer's sum rho z / sum rho; pixels without a surface are background at infinity.
+        layer's sum rho z / sum rho (or the alpha pass's sum T alpha z / A); pixels without a
+        surface are background at infinity.
         """
         size = (view.width, view.height)
         targets = self.targets(size)

@@ -1,7 +1,8 @@
 """The GPU renderer: a reusable context with the scene's splats resident on it.
 
-Per view: (for each layer: visibility -> accumulation) -> resolve. Methods: "splat" renders the
-centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sample views (the
+Per view: (for each layer: visibility -> accumulation) -> resolve, or in alpha compositing
+(captures) the draw list sorted by depth on the CPU -> one alpha pass. Methods: "splat" renders
+the centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sample views (the
 ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
 """
 
@@ -19,6 +20,7 @@ from dofsplat.errors import DofsplatError
 from dofsplat.gl.context import create_headless_context, gl_renderer
 from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
+    AlphaPass,
     LayerPasses,
     LayerTarget,
     LayerTargets,
@@ -31,6 +33,7 @@ from dofsplat.gl.passes import (
 from dofsplat.gl.postfilter import PostfilterPass
 from dofsplat.pipeline import (
     DrawList,
+    depth_order,
     draw_list,
     layer_budget,
     method_views,
@@ -80,6 +83,8 @@ class Renderer:
         self.gl_renderer = gl_renderer(self.ctx)
         self.layer_passes = LayerPasses(self.ctx)
         self.resolve_pass = ResolvePass(self.ctx)
+        self.alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
+        self._sort_ms = 0.0  # the alpha views' depth sorts of the frame rendered last
         self._setup_pass: SetupPass | None = None
         self._postfilter_pass: PostfilterPass | None = None
         self._targets: LayerTargets | None = None
@@ -93,7 +98,7 @@ class Renderer:
     # --- resources ---------------------------------------------------------------------------
     def _upload(self, scene: Scene) -> SplatSet:
         key = (scene.render.lod, *(id(m) for m in scene.models),
-               *(id(m.surfels) for m in scene.models))
+               *(id(m.surfels) for m in scene.models), *(id(m.capture) for m in scene.models))
         if key != self._scene_key:
             if self._geometry is not None:
                 self._geometry.release()
@@ -101,7 +106,8 @@ class Renderer:
             self._geometry = self._splat_set = self._last_draw = None
             self._splat_set = scene_splats(scene)
             self._level0_indices_uploaded = False
-            self._geometry = SplatGeometry(self.ctx, self._splat_set.splats)
+            self._geometry = SplatGeometry(self.ctx, self._splat_set.splats,
+                                           sh=self._splat_set.sh)
             self._scene_key = key
         return self._splat_set
 
@@ -114,9 +120,35 @@ class Renderer:
         return self._targets
 
     # --- one view ----------------------------------------------------------------------------
+    def _render_alpha_view(self, scene: Scene, view: View):
+        """Sort the draw list by depth (CPU, timed into ``_sort_ms``), composite it in one pass.
+        Returns the alpha pass's targets and 1 (its one "layer")."""
+        splat_set = self._upload(scene)
+        if self._geometry.chunks > 1:
+            raise DofsplatError(f"alpha compositing of {len(splat_set)} splats: the records "
+                                "exceed one GL buffer, whose single draw keeps the depth order")
+        start = time.perf_counter()
+        draw = draw_list(splat_set, view)
+        order = depth_order(splat_set, draw.indices, view)
+        self._sort_ms += 1e3 * (time.perf_counter() - start)
+        # What the view drew (its count for the stats), in drawing order.
+        self._last_draw = DrawList(order, draw.ranges, [len(order)])
+        self._geometry.set_indices(order)
+        self._level0_indices_uploaded = False  # the index buffer holds a sorted list now
+        size = (view.width, view.height)
+        target = self.alpha_pass.run(self._geometry, view_uniforms(view), len(order), size,
+                                     scene.render.background)
+        return target, 1
+
     def _render_view(self, scene: Scene, view: View, keep: ViewLayers | None = None):
-        """Peel layers until the budget is spent or one is empty; resolve. Returns the resolved
-        texture and the number of layers used."""
+        """Peel layers until the budget is spent or one is empty; resolve (or, in alpha
+        compositing, sort and composite). Returns the resolved texture and the number of layers
+        used."""
+        if view.alpha_compositing:
+            target, layers = self._render_alpha_view(scene, view)
+            if keep is not None:
+                keep.image = read_texture(target.image)
+            return target.image, layers
         splat_set = self._upload(scene)
         # Level 0 is the same list in every view without LOD (all lens samples of "accum"):
         # upload it once per splat set rather than once per view.
@@ -210,14 +242,19 @@ class Renderer:
         self._make_image_target(scene.camera.width, scene.camera.height)
         views = self.views(scene, method, samples)
         times, image, layers = [], None, 0
+        sort_times = []
         for i in range(1 + repeat if repeat else 1):
+            self._sort_ms = 0.0
             start = time.perf_counter()
             image, layers = self._render_method(scene, method, views)
             self.ctx.finish()
             if not repeat or i > 0:
                 times.append(1e3 * (time.perf_counter() - start))
+                sort_times.append(self._sort_ms)
         self.stats = self.render_stats(scene, method, views, statistics.median(times),
                                         layers)
+        if views[0].alpha_compositing:  # the CPU depth sorts, part of frame_ms
+            self.stats["sort_ms"] = statistics.median(sort_times)
         return image
 
     def _resident_target_bytes(self, scene: Scene) -> int:
@@ -247,7 +284,9 @@ class Renderer:
             if self._postfilter_pass is None:
                 self._postfilter_pass = PostfilterPass(self.ctx)
             if layers:  # an empty view is the background, which a blur leaves as it is
-                tex = self._postfilter_pass.run(tex, self._targets[0], views[0], scene.lens)
+                depth = (self.alpha_pass.target((views[0].width, views[0].height))
+                         if views[0].alpha_compositing else self._targets[0])
+                tex = self._postfilter_pass.run(tex, depth, views[0], scene.lens)
             return np.flipud(read_texture(tex)).copy(), layers
         if len(views) == 1:
             image, layers = self.render_view(scene, views[0])
@@ -294,6 +333,7 @@ class Renderer:
         for obj in (self._geometry, self._targets):
             if obj is not None:
                 obj.release()
+        self.alpha_pass.release()
         self._geometry = self._targets = None
         self._splat_set = self._last_draw = None
         self._scene_key = None

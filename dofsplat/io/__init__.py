@@ -2,12 +2,16 @@
 
 :func:`read_model` picks the reader by the file's extension (and, for PLY, by its content):
 
-- ``.ply``: a ``face`` or ``tristrips`` element makes it a mesh (:mod:`dofsplat.io.mesh`);
-  otherwise it is a point set for the surfel reader (:mod:`dofsplat.surfels.ply`, plyfile);
+- ``.ply``: a ``face`` or ``tristrips`` element makes it a mesh (:mod:`dofsplat.io.mesh`); a
+  ``vertex`` element with capture properties (3DGS, 2DGS) a Gaussian-splat capture; otherwise
+  it is a point set for the surfel reader (:mod:`dofsplat.surfels.ply`, plyfile);
+- ``.splat``: a Gaussian-splat capture (antimatter15 records);
 - ``.pcd``: a point cloud (:mod:`dofsplat.io.pointcloud`, pypcd4);
 - ``.pts``: an Expe binary point set (position, radius, normal, colour records);
 - ``.obj .stl .off .glb .gltf``: a mesh (trimesh).
 
+Captures are not surfels: :func:`model_kind` says "capture" and
+:func:`dofsplat.captures.files.read_capture` reads them (a scene's ``[[model]]`` does so).
 Used by ``dofsplat convert`` and by a scene's ``[[model]] file = ...``. Meshes and PCD need the
 ``io`` extra (trimesh, pypcd4, Pillow); surfel PLY files do not.
 """
@@ -22,7 +26,8 @@ from dofsplat.surfels import Surfels
 MESH_SUFFIXES = (".obj", ".stl", ".off", ".glb", ".gltf")
 POINT_CLOUD_SUFFIXES = (".pcd", ".pts")
 PLY_SUFFIX = ".ply"
-SUFFIXES = (PLY_SUFFIX, *POINT_CLOUD_SUFFIXES, *MESH_SUFFIXES)
+CAPTURE_SUFFIX = ".splat"
+SUFFIXES = (PLY_SUFFIX, CAPTURE_SUFFIX, *POINT_CLOUD_SUFFIXES, *MESH_SUFFIXES)
 #: How surfels are placed on a mesh ("area": even area-uniform samples; "vertices": one per
 #: vertex); the scene key ``mesh_sampling``.
 MESH_SAMPLINGS = ("area", "vertices")
@@ -34,15 +39,22 @@ _cache: "OrderedDict[tuple, Surfels]" = OrderedDict()
 
 
 def model_kind(path: str | os.PathLike) -> str:
-    """"mesh", "points" (PCD) or "surfels" (a PLY point set) for a model file; a one-line
-    DofsplatError for an extension no reader takes."""
+    """"mesh", "points" (PCD), "surfels" (a PLY point set) or "capture" (a 3DGS/2DGS PLY or
+    a ``.splat``) for a model file; a one-line DofsplatError for an extension no reader
+    takes."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in MESH_SUFFIXES:
         return "mesh"
     if suffix in POINT_CLOUD_SUFFIXES:
         return "points"
+    if suffix == CAPTURE_SUFFIX:
+        return "capture"
     if suffix == PLY_SUFFIX:
+        from dofsplat.captures.files import is_capture_ply
+
+        if is_capture_ply(path):
+            return "capture"
         return "mesh" if _ply_is_mesh(path) else "surfels"
     raise input_error(path, f"unknown model file extension '{path.suffix}' "
                       f"(known: {' '.join(SUFFIXES)})")
@@ -74,6 +86,9 @@ def read_model(
     if not path.is_file():
         raise input_error(path, "no such file" if not path.exists() else "not a file")
     kind = model_kind(path)
+    if kind == "capture":
+        raise input_error(path, "is a Gaussian-splat capture, not surfels (read it with "
+                          "dofsplat.captures.files.read_capture)")
     if kind != "mesh":
         given = [name for name, v in (("samples", samples), ("sampling", sampling)) if v]
         if given:

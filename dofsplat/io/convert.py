@@ -1,7 +1,12 @@
-"""``dofsplat convert IN -o OUT.ply``: a mesh or point cloud to a surfel PLY file.
+"""``dofsplat convert IN -o OUT.ply``: a mesh or point cloud to a surfel PLY file, or a
+Gaussian-splat capture to another capture format.
 
 The output is the surfel PLY that ``dofsplat.surfels.ply`` reads back unchanged (positions,
-normals, linear colours, alpha, radii, area weights), written atomically. Importing this module
+normals, linear colours, alpha, radii, area weights), written atomically. A capture (3DGS or 2DGS
+PLY, ``.splat``) converts only to a capture (``dofsplat.captures.files.write_capture``: a
+``.splat`` output is a ``.splat``, a ``.ply`` one keeps the capture's PLY layout, "3dgs" for a
+``.splat`` source): surfels carry no opacity model a capture could be turned into, and a
+capture's anisotropic 3D Gaussians are no surfels. Importing this module
 costs nothing beyond argparse: the readers are imported when the command runs.
 """
 
@@ -14,19 +19,33 @@ from dofsplat.errors import DofsplatError
 
 def convert(source: str | Path, output: str | Path, *, samples: int | None = None,
             sampling: str | None = None, seed: int = 0, binary: bool = True) -> dict:
-    """Read ``source`` with :func:`dofsplat.io.read_model`, write ``output`` (a surfel PLY).
-    Returns a summary: surfels, kind, seconds (reading and estimation; the write excluded)."""
+    """Read ``source`` with :func:`dofsplat.io.read_model`, write ``output`` (a surfel PLY);
+    a capture source is read and written as a capture (module docstring). Returns a summary:
+    surfels (or splats), kind, seconds (reading and estimation; the write excluded)."""
+    from dofsplat.captures.files import CAPTURE_SUFFIXES, read_capture, write_capture
     from dofsplat.io import model_kind, read_model
     from dofsplat.output_paths import check_writable
     from dofsplat.surfels.ply import write_surfel_ply
 
     source, output = Path(source), Path(output)
-    if output.suffix.lower() != ".ply":
-        raise DofsplatError(f"{output}: the output must be a .ply file (got '{output.suffix}')")
+    kind = model_kind(source) if source.is_file() else None
+    allowed = CAPTURE_SUFFIXES if kind == "capture" else (".ply",)
+    if output.suffix.lower() not in allowed:
+        what = "a capture converts to a .ply or .splat capture" if kind == "capture" else \
+            "the output must be a .ply file"
+        raise DofsplatError(f"{output}: {what} (got '{output.suffix}')")
     check_writable(output)
     if output.exists() and source.exists() and output.resolve() == source.resolve():
         raise DofsplatError(f"{output}: is the input file; give another output name")
     start = time.perf_counter()
+    if kind == "capture":
+        if samples is not None or sampling is not None or not binary:
+            raise DofsplatError(f"{source}: --samples, --sampling and --ascii apply to surfel "
+                                "outputs only; this file is a capture")
+        capture = read_capture(source)
+        seconds = time.perf_counter() - start
+        write_capture(output, capture)
+        return {"surfels": len(capture), "kind": kind, "seconds": seconds}
     surfels = read_model(source, samples=samples, sampling=sampling, seed=seed)
     seconds = time.perf_counter() - start
     write_surfel_ply(output, surfels, binary=binary)
@@ -39,8 +58,10 @@ def cmd_convert(args: argparse.Namespace) -> int:
     progress.set_quiet(args.quiet)
     summary = convert(args.input, args.output, samples=args.samples, sampling=args.sampling,
                       seed=args.seed, binary=not args.ascii)
-    kind = {"mesh": "mesh", "points": "point cloud", "surfels": "surfel PLY"}[summary["kind"]]
-    print(f"wrote {args.output} ({summary['surfels']} surfels from a {kind} file, "
+    kind = {"mesh": "mesh", "points": "point cloud", "surfels": "surfel PLY",
+            "capture": "capture"}[summary["kind"]]
+    unit = "splats" if summary["kind"] == "capture" else "surfels"
+    print(f"wrote {args.output} ({summary['surfels']} {unit} from a {kind} file, "
           f"{summary['seconds']:.2f} s)")
     return 0
 
@@ -50,12 +71,16 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     from dofsplat.io import MESH_SAMPLINGS, SUFFIXES
 
     parser = commands.add_parser(
-        "convert", help="turn a mesh or point cloud into a surfel PLY",
+        "convert", help="turn a mesh or point cloud into a surfel PLY (a capture into another "
+                        "capture format)",
         description="Turn a mesh (OBJ, PLY with faces or triangle strips, STL, OFF, glTF) or a "
                     "point cloud (PLY, PCD) into a surfel PLY: positions, normals, colours, "
-                    f"radii and area weights. Input extensions: {' '.join(SUFFIXES)}.")
+                    "radii and area weights; or a Gaussian-splat capture (3DGS/2DGS PLY, "
+                    ".splat) into a .ply or .splat capture. Input extensions: "
+                    f"{' '.join(SUFFIXES)}.")
     parser.add_argument("input", help="mesh or point cloud file")
-    parser.add_argument("-o", "--output", required=True, help="OUT.ply (written atomically)")
+    parser.add_argument("-o", "--output", required=True, help="OUT.ply, or for a capture OUT.ply or OUT.splat "
+                        "(written atomically)")
     parser.add_argument("--samples", type=_positive_int,
                         help="meshes: surfels to sample (default: the vertex count, >= 20000)")
     parser.add_argument("--sampling", choices=MESH_SAMPLINGS,

@@ -1,10 +1,13 @@
 """The NumPy reference: the same maths as the shaders, stage by stage, for tests on small images.
 
 ``splat_setup`` (splat.vert) -> ``rasterize`` (splat.geom + the fragment kernel) ->
-``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``; ``render_reference``
-runs the layer loop exactly as ``dofsplat.gl.renderer.Renderer`` does.
+``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``, or in alpha
+compositing ``dofsplat.pipeline.depth_order`` -> ``splat_setup`` -> ``rasterize`` ->
+``alpha_composite_pass``; ``render_reference`` runs them exactly as
+``dofsplat.gl.renderer.Renderer`` does.
 """
 
+from dofsplat.reference.alpha import alpha_composite_pass
 from dofsplat.reference.passes import (
     Fragments,
     accumulation_pass,
@@ -22,6 +25,7 @@ __all__ = [
     "ReferenceView",
     "ScreenSplats",
     "accumulation_pass",
+    "alpha_composite_pass",
     "rasterize",
     "render_reference",
     "render_view",

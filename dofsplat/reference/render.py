@@ -1,11 +1,19 @@
-"""The reference renderer: the layer loop and the methods, in NumPy."""
+"""The reference renderer: the layer loop (or the alpha compositing of captures) and the
+methods, in NumPy."""
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dofsplat.constants import EMPTY_DEPTH
-from dofsplat.pipeline import draw_list, layer_budget, method_views, unbounded_last_layer
+from dofsplat.pipeline import (
+    depth_order,
+    draw_list,
+    layer_budget,
+    method_views,
+    unbounded_last_layer,
+)
+from dofsplat.reference.alpha import alpha_composite_pass
 from dofsplat.reference.passes import (
     accumulation_pass,
     rasterize,
@@ -29,6 +37,8 @@ class ReferenceView:
     color_weights: list[np.ndarray] = field(default_factory=list)
     depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
     image: np.ndarray | None = None  # (H, W, 4), GL orientation
+    #: alpha compositing: the depth target (sum T alpha z, 0, 0, A), GL orientation
+    alpha_depth: np.ndarray | None = None
 
 
 def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
@@ -42,8 +52,22 @@ def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
     return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], view)
 
 
+def alpha_screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
+    """The setup stage for the records an alpha view draws, in its drawing order (nearest
+    first): the rows alpha_composite_pass composites in order."""
+    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    sh = None if splat_set.sh is None else splat_set.sh[order]
+    return splat_setup(splat_set.splats[order], view, sh=sh)
+
+
 def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
-    """One view through the layer loop: peel until the budget is spent or a layer is empty."""
+    """One view through the layer loop: peel until the budget is spent or a layer is empty;
+    in alpha compositing, sort and composite."""
+    if view.alpha_compositing:
+        screen = alpha_screen_splats(splat_set, view)
+        image, depth = alpha_composite_pass(rasterize(screen, view), screen, view,
+                                            np.asarray(scene.render.background))
+        return ReferenceView(screen, image=image, alpha_depth=depth)
     screen = screen_splats(splat_set, view)
     stages = ReferenceView(screen)
     frags = rasterize(screen, view)
@@ -81,7 +105,10 @@ def render_reference(scene: Scene, method: str | None = None, samples: int | Non
     if method == "postfilter":
         pinhole = render_view(scene, splat_set, views[0])
         image = pinhole.image
-        if pinhole.color_weights:  # an empty view is the background, which a blur leaves as is
+        if pinhole.alpha_depth is not None:  # the alpha pass's depth holds weight and depth
+            image = postfilter_pass(image, pinhole.alpha_depth, pinhole.alpha_depth, views[0],
+                                    scene.lens)
+        elif pinhole.color_weights:  # an empty view is the background: a blur leaves it as is
             image = postfilter_pass(image, pinhole.color_weights[0],
                                     pinhole.depth_opacity_ranges[0], views[0], scene.lens)
         return np.flipud(image).astype(np.float32)

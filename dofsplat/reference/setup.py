@@ -1,7 +1,12 @@
 """NumPy twin of the splat setup stage (shaders/splat.vert): per splat, culling, shading,
 projection, the CoC-blurred screen kernel (shape, conic, amplitude, disc radius in kernel
 sigmas), the screen bound and the same-surface depth range. Float64 throughout; the GPU computes
-the same in float32."""
+the same in float32.
+
+In alpha mode (``View.alpha_compositing``) the same stage sets up a capture's Gaussians: no
+culling but by depth and screen, colours from the SH coefficients (decoded to linear), no
+lens-shear weight, and the amplitude that makes the unblurred kernel's peak 1 and keeps the
+blurred one's integral: sqrt(det V0) / sqrt(det V)."""
 
 import numpy as np
 
@@ -18,6 +23,8 @@ from dofsplat.constants import (
     RANGE_TAN_FACTOR,
     SIGMA_PER_RADIUS,
 )
+from dofsplat.captures import display_to_linear
+from dofsplat.captures.sh import sh_to_display_color, view_directions
 from dofsplat.screen_splats import DEFAULT_MATERIAL, Material, ScreenSplats
 from dofsplat.view import View
 
@@ -88,9 +95,16 @@ def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
     return np.where(ok[:, None], slope, 0.0)
 
 
-def splat_setup(splats: np.ndarray, view: View,
-                material: Material = DEFAULT_MATERIAL) -> ScreenSplats:
-    """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE)."""
+def capture_color(position: np.ndarray, sh: np.ndarray, view: View) -> np.ndarray:
+    """Linear colours of a capture's splats seen from the view's eye (splat.vert's
+    capture_color()): the SH display colour along eye -> splat, sRGB-decoded."""
+    return display_to_linear(sh_to_display_color(sh, view_directions(position, view.eye_local)))
+
+
+def splat_setup(splats: np.ndarray, view: View, material: Material = DEFAULT_MATERIAL,
+                sh: np.ndarray | None = None) -> ScreenSplats:
+    """The setup stage for a structured array of splats (dofsplat.splats.SPLAT_DTYPE), with
+    their SH coefficients (N, K, 3) for a capture's (None: the records' colour)."""
     position = splats["position"].astype(np.float64)
     axis_u = splats["axis_u"].astype(np.float64)
     axis_v = splats["axis_v"].astype(np.float64)
@@ -98,6 +112,8 @@ def splat_setup(splats: np.ndarray, view: View,
     eye = _rows(m[:3, :3], position) + m[:3, 3]
     eu = _rows(m[:3, :3], axis_u)
     ev = _rows(m[:3, :3], axis_v)
+    ew = _rows(m[:3, :3], splats["axis_w"].astype(np.float64))
+    alpha = view.alpha_compositing
     z = -eye[:, 2]
     zc = np.maximum(z, view.near)
 
@@ -110,7 +126,7 @@ def splat_setup(splats: np.ndarray, view: View,
         flip = facing < 0
         normal[flip] *= -1
         facing = np.abs(facing)
-    visible = (z >= view.near) & (z <= view.far) & (facing >= 0)
+    visible = (z >= view.near) & (z <= view.far) & ((facing >= 0) | alpha)
 
     # J: tangent (sigma units) -> pixels, the projection linearised at the centre.
     scale = view.eta / zc
@@ -118,6 +134,8 @@ def splat_setup(splats: np.ndarray, view: View,
     jyu = scale * (eu[:, 1] + eye[:, 1] / zc * eu[:, 2])
     jxv = scale * (ev[:, 0] + eye[:, 0] / zc * ev[:, 2])
     jyv = scale * (ev[:, 1] + eye[:, 1] / zc * ev[:, 2])
+    jxw = scale * (ew[:, 0] + eye[:, 0] / zc * ew[:, 2])
+    jyw = scale * (ew[:, 1] + eye[:, 1] / zc * ew[:, 2])
     coc_px = view.coc_per_inverse_depth * np.abs(1.0 / zc - view.inverse_focus)
     # LOD residual: lambda_max of J J^T for unit tangents times the node's LOD variance.
     len_u = np.maximum(np.linalg.norm(eu, axis=1), 1e-30)
@@ -128,12 +146,18 @@ def splat_setup(splats: np.ndarray, view: View,
     half_trace = 0.5 * (a + d)
     lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
     lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
-    v0xx = jxu**2 + jxv**2 + view.prefilter_variance
-    v0yy = jyu**2 + jyv**2 + view.prefilter_variance
+    # V0 = J (u u^T + v v^T + w w^T) J^T + prefilter: the EWA projection of the 3D Gaussian
+    # (w = 0 for a surfel, whose terms then add exact zeros).
+    v0xx = jxu**2 + jxv**2 + jxw**2 + view.prefilter_variance
+    v0xy = jxu * jyu + jxv * jyv + jxw * jyw
+    v0yy = jyu**2 + jyv**2 + jyw**2 + view.prefilter_variance
     vxx, vxy, vyy, disc_sigmas = kernel_shape(
-        v0xx, jxu * jyu + jxv * jyv, v0yy, coc_px, lod_variance * lambda_max, view)
-    weight_slope = coc_weight_slope(eye, _rows(m[:3, :3], normal), zc, coc_px, 0.5 * (v0xx + v0yy),
-                             view)
+        v0xx, v0xy, v0yy, coc_px, lod_variance * lambda_max, view)
+    if alpha:  # alpha compositing keeps each splat's integrated opacity: no lens-shear weight
+        weight_slope = np.zeros((len(z), 2))
+    else:
+        weight_slope = coc_weight_slope(eye, _rows(m[:3, :3], normal), zc, coc_px,
+                                        0.5 * (v0xx + v0yy), view)
     det_v = vxx * vyy - vxy**2
     visible &= det_v > 0
     safe_det = np.where(det_v > 0, det_v, 1.0)
@@ -141,7 +165,11 @@ def splat_setup(splats: np.ndarray, view: View,
     det_j = np.abs(jxu * jyv - jxv * jyu)
     det_j_unit = np.where(sigma_area > 0, det_j / np.where(sigma_area > 0, sigma_area, 1), 0)
     area = splats["area"][:, 0].astype(np.float64)
-    amplitude = area * det_j_unit / (2 * np.pi * np.sqrt(safe_det) * KERNEL_TRUNCATED_MASS)
+    if alpha:  # peak 1 unblurred; under blur the integral of the unblurred kernel
+        det_v0 = np.maximum(v0xx * v0yy - v0xy**2, 0.0)
+        amplitude = np.sqrt(det_v0) / np.sqrt(safe_det)
+    else:
+        amplitude = area * det_j_unit / (2 * np.pi * np.sqrt(safe_det) * KERNEL_TRUNCATED_MASS)
 
     viewport = np.array([view.width, view.height], np.float64)
     center = 0.5 * viewport + view.eta * (eye[:, :2] / zc[:, None] + view.lens_shift)
@@ -168,7 +196,9 @@ def splat_setup(splats: np.ndarray, view: View,
         conic=np.stack([vyy, -vxy, vxx], axis=1) / safe_det[:, None],
         amplitude=amplitude,
         half_extent_px=half,
-        color=shade(splats, normal, to_eye, view, material),
+        color=(capture_color(position, sh, view) if sh is not None
+               else splats["color"].astype(np.float64) if alpha
+               else shade(splats, normal, to_eye, view, material)),
         opacity=splats["opacity"][:, 0].astype(np.float64),
         view_depth=z,
         depth_range=depth_range,

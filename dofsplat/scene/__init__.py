@@ -18,6 +18,8 @@ from dofsplat.constants import (
     DEFAULT_LOD_FOOTPRINT_PX,
     DEFAULT_PREFILTER_VARIANCE,
 )
+from dofsplat.captures import Capture
+from dofsplat.errors import DofsplatError
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
 
@@ -25,6 +27,9 @@ METHODS = ("splat", "accum", "postfilter")
 SHADINGS = ("unlit", "phong")
 #: Storage of the layers' colour and coverage sums (the (sum rho c, sum rho) targets).
 ACCUMULATION_PRECISIONS = ("float32", "float16")
+#: How a view's splats become pixels: "surface" (the layered surface resolve of surfels) or
+#: "alpha" (sorted front-to-back alpha compositing, the captures' own model).
+COMPOSITINGS = ("surface", "alpha")
 
 
 @dataclass(frozen=True)
@@ -56,18 +61,35 @@ class RenderSettings:
     depth_range_scale: float = 1.0
     #: One of ACCUMULATION_PRECISIONS; depth, opacity and range sums stay float32 regardless.
     accumulation_precision: str = "float32"
+    #: One of COMPOSITINGS; None: by model kind (:meth:`Scene.compositing`).
+    compositing: str | None = None
 
 
 @dataclass
 class Model:
-    """One model's surfels, already transformed to world space, with its material."""
+    """One model's surfels, or (``surfels`` None) its Gaussian-splat capture, already
+    transformed to world space, with its material."""
 
     name: str
-    surfels: Surfels
+    surfels: Surfels | None
     opacity: float = 1.0
     two_sided: bool = False  # False: back-facing surfels are culled
     specular: float = 0.0  # Phong specular weight
     shininess: float = 32.0
+    capture: Capture | None = None
+
+    def __post_init__(self) -> None:
+        if (self.surfels is None) == (self.capture is None):
+            raise ValueError(f"model {self.name!r}: give surfels or a capture (one of them)")
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, 3) world positions of its surfels or Gaussians."""
+        return self.capture.position if self.capture is not None else self.surfels.position
+
+    @property
+    def splat_count(self) -> int:
+        return len(self.positions)
 
 
 @dataclass
@@ -81,11 +103,29 @@ class Scene:
 
     @property
     def surfel_count(self) -> int:
-        return sum(len(m.surfels) for m in self.models)
+        """Surfels and Gaussians of every model."""
+        return sum(m.splat_count for m in self.models)
+
+    def compositing(self) -> str:
+        """``render.compositing``, or by model kind where it is not set: "alpha" for captures,
+        "surface" for surfels. A one-line DofsplatError for a scene mixing the two kinds (they
+        cannot be composited together yet) and for captures in "surface" mode (they carry no
+        area weights for its resolve)."""
+        captures = [m.name for m in self.models if m.capture is not None]
+        surfels = [m.name for m in self.models if m.capture is None]
+        if captures and surfels:
+            raise DofsplatError(f"{self.path or 'scene'}: capture model '{captures[0]}' and "
+                                f"surfel model '{surfels[0]}' cannot be composited together "
+                                "yet (render captures and surfels in separate scenes)")
+        chosen = self.render.compositing or ("alpha" if captures else "surface")
+        if captures and chosen != "alpha":
+            raise DofsplatError(f"{self.path or 'scene'}: capture model '{captures[0]}' renders "
+                                "with render.compositing = \"alpha\" only (not \"surface\")")
+        return chosen
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """World-space axis-aligned bounds of all surfel centres."""
-        pts = [m.surfels.position for m in self.models if len(m.surfels)]
+        """World-space axis-aligned bounds of all surfel and Gaussian centres."""
+        pts = [m.positions for m in self.models if m.splat_count]
         if not pts:
             return np.zeros(3), np.zeros(3)
         return (np.min([p.min(axis=0) for p in pts], axis=0),

@@ -16,12 +16,17 @@ from typing import Any
 
 import numpy as np
 
+from dofsplat.captures import Capture
+from dofsplat.captures.files import read_capture
+from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
+from dofsplat.captures.transform import transform_capture
+from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError, input_error, warn
-from dofsplat.io import read_model
+from dofsplat.io import model_kind, read_model
 from dofsplat.scene import Light, Model, RenderSettings, Scene
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.schema import MESH_FILE_KEYS, SCHEMA, SHAPE_KEYS, SIZE_LENGTHS, Key
-from dofsplat.scene.transforms import transform_surfels
+from dofsplat.scene.transforms import rotation_matrix, transform_surfels
 from dofsplat.scene.validators import Invalid, show, show_number
 from dofsplat.surfels import Surfels, shapes
 
@@ -176,6 +181,19 @@ def _model(ctx: _Context, table: dict, index: int) -> Model:
                 raise ctx.error(f"{prefix}.{key}", "is only valid with 'shape', not 'file'")
         mesh_options = {key.removeprefix("mesh_"): v[key] for key in MESH_FILE_KEYS
                         if key in table}
+        capture = _read_capture_file(ctx, v["file"], prefix)
+        if capture is not None:
+            for key in MESH_FILE_KEYS:
+                if key in table:
+                    raise ctx.error(f"{prefix}.{key}", "is only valid with a mesh 'file', not a "
+                                    "capture")
+            if v["color"] is not None:
+                capture = _flat_colour(capture, v["color"])
+            capture = transform_capture(capture, rotation_matrix(v["rotate_deg"]), v["scale"],
+                                        v["translate"])
+            return Model(name=v["name"] or Path(v["file"]).stem, surfels=None,
+                         opacity=v["opacity"], two_sided=v["two_sided"],
+                         specular=v["specular"], shininess=v["shininess"], capture=capture)
         surfels = _read_model_file(ctx, v["file"], prefix, mesh_options)
         if v["color"] is not None:
             surfels.color[:] = np.asarray(v["color"], np.float32)
@@ -189,6 +207,27 @@ def _model(ctx: _Context, table: dict, index: int) -> Model:
     surfels = transform_surfels(surfels, v["translate"], v["rotate_deg"], v["scale"])
     return Model(name=name, surfels=surfels, opacity=v["opacity"], two_sided=v["two_sided"],
                  specular=v["specular"], shininess=v["shininess"])
+
+
+def _read_capture_file(ctx: _Context, file: str, prefix: str) -> Capture | None:
+    """The capture in a model file (a 3DGS or 2DGS PLY, a ``.splat``); None for any other
+    kind of file (read as surfels by :func:`_read_model_file`, which reports a missing one)."""
+    path = ctx.base_dir / file
+    if not path.is_file():
+        return None
+    try:
+        return read_capture(path) if model_kind(path) == "capture" else None
+    except DofsplatError as err:
+        raise DofsplatError(f"{ctx.source}: {prefix}: {err}") from None
+
+
+def _flat_colour(capture: Capture, color: tuple[float, float, float]) -> Capture:
+    """The capture with one view-independent colour, ``color`` (linear RGB): the degree-0
+    coefficients of its display value, the higher degrees zero."""
+    sh = np.zeros_like(capture.sh)
+    sh[:, 0] = (linear_to_srgb(np.asarray(color, np.float64)) - SH_COLOR_OFFSET) / SH_C0
+    return Capture(capture.position, capture.scale, capture.rotation, capture.opacity, sh,
+                   capture.kind)
 
 
 def _read_model_file(ctx: _Context, file: str, prefix: str, mesh_options: dict) -> Surfels:

@@ -33,6 +33,7 @@ OVERRIDES: dict[str, str] = {
     "lod_footprint_px": "render",
     "depth_range_scale": "render",
     "accumulation_precision": "render",
+    "compositing": "render",
 }
 
 

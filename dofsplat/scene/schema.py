@@ -13,7 +13,15 @@ from typing import Any
 
 from dofsplat.constants import KERNELS, MAX_LAYERS
 from dofsplat.io import MAX_MESH_SAMPLES, MESH_SAMPLINGS
-from dofsplat.scene import ACCUMULATION_PRECISIONS, METHODS, SHADINGS, Light, Model, RenderSettings
+from dofsplat.scene import (
+    ACCUMULATION_PRECISIONS,
+    COMPOSITINGS,
+    METHODS,
+    SHADINGS,
+    Light,
+    Model,
+    RenderSettings,
+)
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.validators import (
     Boolean,
@@ -105,6 +113,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                       Choice(ACCUMULATION_PRECISIONS),
                                       "storage of the layers' colour and coverage sums; "
                                       "depth sums stay float32"),
+        "compositing": Key(_RENDER.compositing, Choice(COMPOSITINGS),
+                           "surface: the layered surface resolve; alpha: splats sorted by depth "
+                           "and alpha-composited front to back (captures)",
+                           "by model kind: captures alpha, surfels surface"),
     },
     "light": {
         "position": Key(_default(Light, "position"), Vector(),
@@ -116,8 +128,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "model": {
         "name": Key(None, String(), "label in logs and errors", "file stem or shape name"),
-        "file": Key(None, String(), "model file (surfel PLY, mesh, PCD point cloud; see "
-                    "dofsplat.io), relative to the scene file (or give shape)", "none"),
+        "file": Key(None, String(), "model file (surfel PLY, mesh, PCD point cloud, 3DGS/2DGS "
+                    "PLY or .splat capture; see dofsplat.io), relative to the scene file (or "
+                    "give shape)", "none"),
         "shape": Key(None, Choice(tuple(shapes.SHAPES)), "procedural shape (or give file)",
                      "none"),
         "translate": Key((0.0, 0.0, 0.0), Vector(), "translation, applied last"),
@@ -126,7 +139,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "scale": Key(1.0, _POS, "uniform scale, applied first"),
         "opacity": Key(_default(Model, "opacity"), _UNIT, "model opacity"),
         "color": Key(None, Vector(element=_UNIT),
-                     "linear RGB: replaces a file's surfel colours; a shape's first colour",
+                     "linear RGB: replaces a file's surfel colours (a capture's view-dependent "
+                     "colours: one flat colour); a shape's first colour",
                      f"file: its colours; shape: `{toml_literal(shapes.DEFAULT_COLOR)}`"),
         "two_sided": Key(_default(Model, "two_sided"), Boolean(),
                          "false: back-facing surfels are culled"),
