@@ -79,8 +79,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                     ".splat) into a .ply or .splat capture. Input extensions: "
                     f"{' '.join(SUFFIXES)}.")
     parser.add_argument("input", help="mesh or point cloud file")
-    parser.add_argument("-o", "--output", required=True, help="OUT.ply, or for a capture OUT.ply or OUT.splat "
-                        "(written atomically)")
+    parser.add_argument("-o", "--output", required=True,
+                        help="OUT.ply, or for a capture OUT.ply or OUT.splat (written atomically)")
     parser.add_argument("--samples", type=_positive_int,
                         help="meshes: surfels to sample (default: the vertex count, >= 20000)")
     parser.add_argument("--sampling", choices=MESH_SAMPLINGS,

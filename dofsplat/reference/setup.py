@@ -10,6 +10,8 @@ blurred one's integral: sqrt(det V0) / sqrt(det V)."""
 
 import numpy as np
 
+from dofsplat.captures import display_to_linear
+from dofsplat.captures.sh import sh_to_display_color, view_directions
 from dofsplat.constants import (
     COC_SLOPE_LIMIT,
     DISC_RADIUS_SIGMAS_LIMIT,
@@ -23,8 +25,6 @@ from dofsplat.constants import (
     RANGE_TAN_FACTOR,
     SIGMA_PER_RADIUS,
 )
-from dofsplat.captures import display_to_linear
-from dofsplat.captures.sh import sh_to_display_color, view_directions
 from dofsplat.screen_splats import DEFAULT_MATERIAL, Material, ScreenSplats
 from dofsplat.view import View
 

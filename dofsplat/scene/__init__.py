@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+from dofsplat.captures import Capture
 from dofsplat.constants import (
     DEFAULT_ACCUM_SAMPLES,
     DEFAULT_LOD_BIAS,
     DEFAULT_LOD_FOOTPRINT_PX,
     DEFAULT_PREFILTER_VARIANCE,
 )
-from dofsplat.captures import Capture
 from dofsplat.errors import DofsplatError
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.surfels import Surfels
