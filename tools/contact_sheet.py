@@ -22,7 +22,8 @@ from dofsplat.errors import DofsplatError
 REPO = Path(__file__).resolve().parents[1]
 #: The curated scenes, in reading order.
 SCENES = ("default", "foreground_background", "chessboard", "partial_occlusion", "leakage",
-          "bunnies", "igea", "chameleon", "milk_carton")
+          "bunnies", "igea", "chameleon", "milk_carton", "capture_3dgs", "capture_2dgs",
+          "capture_splat")
 TILE = (320, 240)
 LABEL_HEIGHT = 22
 LABEL_SIZE = 13
