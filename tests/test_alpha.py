@@ -19,8 +19,7 @@ import pytest
 from conftest import make_scene, psnr
 
 from dofsplat.captures import Capture
-from dofsplat.captures.rotation import matrix_to_quaternion
-from dofsplat.captures.samples import make_sample_capture, write_sample_captures
+from dofsplat.captures.samples import flat_capture, make_sample_capture, write_sample_captures
 from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
 from dofsplat.captures.transform import transform_capture
 from dofsplat.colour import linear_to_srgb
@@ -29,7 +28,6 @@ from dofsplat.constants import (
     DEFAULT_PREFILTER_VARIANCE,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
-    SIGMA_PER_RADIUS,
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.pipeline import method_views
@@ -40,7 +38,7 @@ from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.config import apply_overrides
 from dofsplat.scene.transforms import rotation_matrix
 from dofsplat.splats import scene_splats
-from dofsplat.surfels import shapes, tangent_frame
+from dofsplat.surfels import shapes
 
 #: Splats of the small sample captures (the sample scene at a few hundred Gaussians).
 SMALL = 400
@@ -182,14 +180,7 @@ def test_flat_gaussians_match_surfels(renderer):
     (surface), both from one procedural plane: within FLAT_PLANE_PSNR_DB (see there)."""
     plane = shapes.make_shape("plane", size=(1.6, 1.2), spacing=0.02, pattern="checker",
                               color=(0.8, 0.3, 0.2), color2=(0.2, 0.4, 0.8), pattern_scale=0.2)
-    t1, t2 = tangent_frame(plane.normal)
-    sigma = SIGMA_PER_RADIUS * plane.radius.astype(np.float64)
-    n = len(plane)
-    sh = np.zeros((n, 1, 3))
-    sh[:, 0] = (linear_to_srgb(plane.color.astype(np.float64)) - SH_COLOR_OFFSET) / SH_C0
-    rotation = matrix_to_quaternion(np.stack([t1, t2, plane.normal.astype(np.float64)], axis=2))
-    scale = np.stack([sigma, sigma, 1e-3 * sigma], axis=1)
-    capture = Capture(plane.position, scale, rotation, np.ones(n), sh)
+    capture = flat_capture(plane)
     camera = Camera(position=(0.0, 1.4, 0.9), look_at=(0.0, 0.0, 0.0), fov_y=40.0,
                     width=96, height=72)
     surfels = Scene(camera=camera, models=[Model("plane", plane)])

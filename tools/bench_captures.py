@@ -6,10 +6,16 @@ scene), the fast method ("splat") and "postfilter" against "accum" with 256 lens
 and each method's frame time (median of warm frames). ``scale``: a procedural capture of N
 splats (``make_sample_capture``) at 1280 x 720, pinhole and blurred: frame time, the CPU depth
 sort's share, and the process's peak memory (VmHWM); run it in its own process (as the command
-below does) so that VmHWM is its own.
+below does) so that VmHWM is its own. ``occlusion``: scenes/partial_occlusion.toml (a blurred
+card over a sharp wall) with both planes as flat-Gaussian captures
+(``dofsplat.captures.samples.flat_capture``): "splat" and "postfilter" against "accum" 256 over
+the whole image, over the band where the card's blurred edge lies over the wall (the card alone
+under accum covers BAND_COVERAGE[0] to BAND_COVERAGE[1] of the pixel: the wall behind it must
+show through) and over the card's interior (covered beyond BAND_COVERAGE[1]).
 
     python tools/bench_captures.py quality -o docs/bench-captures-quality.json
     python tools/bench_captures.py scale -o docs/bench-captures-scale.json
+    python tools/bench_captures.py occlusion -o docs/bench-captures-occlusion.json
 """
 
 import argparse
@@ -27,6 +33,8 @@ COCS_PX = (8.0, 32.0)
 ACCUM_SAMPLES = 256
 BIG_SPLATS = 1_000_000
 BIG_SIZE = (1280, 720)
+#: Coverage of the blurred card alone (accum) that puts a pixel in the occlusion band.
+BAND_COVERAGE = (0.05, 0.95)
 #: Frames timed per point at most, and the time budget of each point (s).
 REPEATS, BUDGET_S = 5, 20.0
 
@@ -87,9 +95,37 @@ def scale(renderer, splats: int) -> list[dict]:
     return rows
 
 
+def occlusion(renderer) -> list[dict]:
+    from dofsplat.captures.samples import flat_capture
+    from dofsplat.scene.config import load_scene
+
+    surfels = load_scene(REPO / "scenes" / "partial_occlusion.toml")
+    scene = dataclasses.replace(surfels, models=[
+        dataclasses.replace(m, surfels=None, capture=flat_capture(m.surfels))
+        for m in surfels.models])
+    accum = time_frames(renderer, scene, 1, BUDGET_S, method="accum", samples=ACCUM_SAMPLES)
+    card = dataclasses.replace(scene, models=[m for m in scene.models if m.name == "card"])
+    coverage = renderer.render(card, method="accum", samples=ACCUM_SAMPLES)[..., 3]
+    band = (coverage > BAND_COVERAGE[0]) & (coverage < BAND_COVERAGE[1])
+    interior = coverage >= BAND_COVERAGE[1]
+    row = {"scene": "partial_occlusion (flat-Gaussian captures)", "band_pixels": int(band.sum()),
+           "interior_pixels": int(interior.sum()), "max_coc_px": accum.stats["max_coc_px"],
+           "accum_ms": accum.frame_ms}
+    for method in ("splat", "postfilter"):
+        t = time_frames(renderer, scene, REPEATS, BUDGET_S, method=method)
+        row[f"{method}_psnr_db"] = psnr(t.image, accum.image)
+        row[f"{method}_band_psnr_db"] = psnr(t.image[band], accum.image[band])
+        row[f"{method}_interior_psnr_db"] = psnr(t.image[interior], accum.image[interior])
+        row[f"{method}_ms"] = t.frame_ms
+        log(f"occlusion {method}: {row[f'{method}_psnr_db']:.1f} dB, edge band "
+            f"{row[f'{method}_band_psnr_db']:.1f} dB ({band.sum()} px), card interior "
+            f"{row[f'{method}_interior_psnr_db']:.1f} dB, {t.frame_ms:.0f} ms")
+    return [row]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("part", choices=("quality", "scale"))
+    parser.add_argument("part", choices=("quality", "scale", "occlusion"))
     parser.add_argument("-o", "--output", type=Path, required=True, help="JSON file")
     parser.add_argument("--size", default="320x240", help="quality: image size (WxH)")
     parser.add_argument("--splats", type=int, default=BIG_SPLATS, help="scale: splats")
@@ -98,8 +134,12 @@ def main() -> int:
 
     renderer = Renderer()
     width, height = (int(v) for v in args.size.split("x"))
-    rows = quality(renderer, width, height) if args.part == "quality" else scale(renderer,
-                                                                                  args.splats)
+    if args.part == "quality":
+        rows = quality(renderer, width, height)
+    elif args.part == "scale":
+        rows = scale(renderer, args.splats)
+    else:
+        rows = occlusion(renderer)
     write_json(args.output, {"benchmark": f"captures-{args.part}",
                              "machine": machine_info(renderer.gl_renderer), "rows": rows})
     log(f"wrote {args.output}")

@@ -20,7 +20,9 @@ from dofsplat.captures import Capture
 from dofsplat.captures.files import write_capture
 from dofsplat.captures.rotation import matrix_to_quaternion
 from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
-from dofsplat.surfels import tangent_frame
+from dofsplat.colour import linear_to_srgb
+from dofsplat.constants import SIGMA_PER_RADIUS
+from dofsplat.surfels import Surfels, tangent_frame
 
 #: About this many splats (< 1 MB as a degree-1 3DGS PLY: 104 bytes a splat).
 SAMPLE_SPLATS = 8000
@@ -165,3 +167,18 @@ def write_sample_captures(folder: str | Path, seed: int = SAMPLE_SEED,
     for format, source in (("3dgs", capture), ("2dgs", discs), ("splat", capture)):
         written[format] = write_capture(folder / SAMPLE_FILES[format], source, format)
     return written
+
+
+def flat_capture(surfels: Surfels) -> Capture:
+    """The surfels as a 3DGS capture of flat Gaussians: each in its surfel's tangent plane with
+    the surfel's reconstruction sigma (SIGMA_PER_RADIUS times its radius) along both tangents
+    and FLAT_RATIO of it along the normal, its opacity the surfel's alpha, its degree-0 colour
+    the display value of the surfel's linear colour (the same surface, to compare the two
+    compositing modes)."""
+    normal = surfels.normal.astype(np.float64)
+    t1, t2 = tangent_frame(surfels.normal)
+    sigma = SIGMA_PER_RADIUS * surfels.radius.astype(np.float64)
+    sh = ((linear_to_srgb(surfels.color.astype(np.float64)) - SH_COLOR_OFFSET) / SH_C0)[:, None]
+    return Capture(surfels.position, np.stack([sigma, sigma, FLAT_RATIO * sigma], axis=1),
+                   matrix_to_quaternion(np.stack([t1, t2, normal], axis=2)), surfels.alpha, sh,
+                   "3dgs")
