@@ -11,12 +11,13 @@ MAX_BAND.
 """
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import make_scene, psnr
+from conftest import REPO, make_scene, psnr
 
 from dofsplat.captures import Capture
 from dofsplat.captures.samples import flat_capture, make_sample_capture, write_sample_captures
@@ -30,6 +31,7 @@ from dofsplat.constants import (
     KERNEL_TRUNCATED_MASS,
 )
 from dofsplat.errors import DofsplatError
+from dofsplat.io import model_kind
 from dofsplat.pipeline import method_views
 from dofsplat.reference import render_reference, splat_setup
 from dofsplat.reference.render import render_view
@@ -256,7 +258,7 @@ def test_capture_records_carry_the_covariance(captures):
 
 def test_model_kind_and_convert(captures, tmp_path):
     from dofsplat.captures.files import read_capture
-    from dofsplat.io import model_kind, read_model
+    from dofsplat.io import read_model
     from dofsplat.io.convert import convert
 
     assert {model_kind(p) for p in captures.values()} == {"capture"}
@@ -273,3 +275,29 @@ def test_model_kind_and_convert(captures, tmp_path):
 
 def test_sample_capture_is_small():
     assert 300 <= len(make_sample_capture(splats=SMALL)) <= 500
+
+
+# --- command line -----------------------------------------------------------------------------
+
+
+def test_cli_renders_a_capture_scene_and_refuses_surface(tmp_path, capsys):
+    from dofsplat.cli import main
+
+    out, stats = tmp_path / "c.png", tmp_path / "s.json"
+    scene = str(REPO / "scenes" / "capture_splat.toml")
+    assert main(["render", scene, "--width", "64", "--height", "48", "-o", str(out),
+                 "--stats", str(stats)]) == 0
+    assert "sort_ms" in json.loads(stats.read_text())
+    capsys.readouterr()
+    assert main(["render", scene, "--compositing", "surface", "-o", str(out)]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and '"alpha" only' in err
+
+
+def test_cli_converts_a_capture(captures, tmp_path, capsys):
+    from dofsplat.cli import main
+
+    out = tmp_path / "c.ply"
+    assert main(["convert", str(captures["splat"]), "-o", str(out)]) == 0
+    assert "splats from a capture file" in capsys.readouterr().out
+    assert model_kind(out) == "capture"
