@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, make_scene, psnr
+from conftest import CARD_OVER_WALL, REPO, make_scene, psnr
 
 from dofsplat.captures import Capture
 from dofsplat.captures.samples import flat_capture, make_sample_capture, write_sample_captures
@@ -100,6 +100,16 @@ def test_alpha_image_matches_reference(renderer, captures, kind, lens, method):
     assert (diff <= 1e-3).mean() > 0.995, f"{(diff > 1e-3).mean():.2%} of pixels off"
     assert diff.max() <= MAX_BAND
     assert ref[..., 3].max() > 0.9  # something is drawn, nearly opaque in places
+
+
+@pytest.mark.parametrize("aperture", [0.0, 0.05])
+def test_surfels_in_alpha_mode_match_reference(renderer, aperture):
+    """Surfels may be alpha-composited too (their records' colour, no SH table)."""
+    scene = apply_overrides(make_scene(CARD_OVER_WALL), compositing="alpha",
+                            aperture_radius=aperture, focus_distance=2.0)
+    gpu = renderer.render(scene)
+    diff = np.abs(gpu.astype(np.float64) - render_reference(scene)).max(axis=2)
+    assert (diff <= 1e-3).mean() > 0.995 and diff.max() <= MAX_BAND
 
 
 def test_alpha_accum_matches_reference(renderer, captures):
