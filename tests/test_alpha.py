@@ -86,12 +86,11 @@ def test_alpha_setup_matches_reference(renderer, captures, kind, lens):
         np.testing.assert_allclose(ref.amplitude[v], 1.0, rtol=1e-12)  # peak 1 unblurred
 
 
-@pytest.mark.parametrize("method", ["splat", "postfilter"])
-@pytest.mark.parametrize("lens", LENSES)
+# A pinhole postfilter is the pinhole image: no case of its own.
+@pytest.mark.parametrize(("lens", "method"),
+                         [("pinhole", "splat"), ("blurred", "splat"), ("blurred", "postfilter")])
 @pytest.mark.parametrize("kind", ["3dgs", "2dgs", "splat"])
 def test_alpha_image_matches_reference(renderer, captures, kind, lens, method):
-    if method == "postfilter" and lens == "pinhole":
-        pytest.skip("a pinhole postfilter is the pinhole image")
     scene = _scene(captures[kind], lens, background=[0.1, 0.2, 0.3])
     gpu = renderer.render(scene, method=method)
     ref = render_reference(scene, method=method)

@@ -17,7 +17,7 @@ from dofsplat.cli import main as cli_main
 from dofsplat.constants import DEFAULT_LAYER_CAP, EMPTY_COVERAGE, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import renderer as renderer_module
-from dofsplat.gl.passes import SplatGeometry
+from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.reference import rasterize, render_reference, render_view
 from dofsplat.reference.render import screen_splats
 from dofsplat.scene import Model, RenderSettings, Scene

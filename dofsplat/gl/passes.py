@@ -1,23 +1,20 @@
 """The GL passes, one program per pass and variant. Each has a NumPy twin of the same name in
 ``dofsplat.reference`` (setup -> splat_setup, visibility -> visibility_pass, accumulation ->
-accumulation_pass, resolve -> resolve_pass, alpha composite -> alpha_composite_pass)."""
+accumulation_pass, resolve -> resolve_pass; the alpha composite of captures is in
+``dofsplat.gl.alpha``)."""
 
-import itertools
 from dataclasses import asdict, dataclass
 
 import moderngl
 import numpy as np
 
-from dofsplat import progress
 from dofsplat.constants import (
     DISC_PROFILE_UNIT,
     EMPTY_DEPTH,
     MAX_LAYERS,
-    SH_TABLE_UNIT,
-    SH_TABLE_WIDTH,
 )
 from dofsplat.disc_profile import disc_profile_table
-from dofsplat.errors import DofsplatError
+from dofsplat.gl.geometry import MAX_BUFFER_BYTES, SplatGeometry
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.scene import Model
 from dofsplat.screen_splats import (
@@ -28,11 +25,7 @@ from dofsplat.screen_splats import (
     ScreenSplats,
     model_material,
 )
-from dofsplat.splats import SPLAT_FIELDS
 from dofsplat.view import View
-
-SPLAT_FORMAT = " ".join(f"{width}f" for _, width in SPLAT_FIELDS)
-SPLAT_ATTRIBUTES = tuple(f"in_{name}" for name, _ in SPLAT_FIELDS)
 
 #: splat.vert's output variable of each struct of setup outputs (shaders/screen_splat.glsl).
 SETUP_STRUCT_VARIABLES = {FRAGMENT_INPUTS: "vs_splat", QUAD_INPUTS: "vs_quad"}
@@ -69,125 +62,6 @@ def view_uniforms(view: View) -> dict[str, object]:
 def material_uniforms(model: Model) -> dict[str, object]:
     """Uniform values of a model's Material (the uniforms are named as its fields)."""
     return asdict(model_material(model))
-
-
-#: Largest GL buffer made, in bytes. llvmpipe fetches vertex attributes with 32-bit offsets:
-#: drawing a record that lies beyond 2 GiB into its buffer crashed the process (a segfault in
-#: Mesa 22.3, 4e7 records of 60 bytes). GL has no query for such a limit, so the records are
-#: split into buffers below it (one buffer up to ~3.5e7 splats).
-MAX_BUFFER_BYTES = 2**31 - 1
-
-
-#: Uploads write this many bytes per call (progress for large ones; no extra host copy).
-UPLOAD_STEP_BYTES = 64 * 1024**2
-
-
-def _upload(ctx: moderngl.Context, parts: list[np.ndarray]) -> list[moderngl.Buffer]:
-    """One buffer per array, filled step by step from the array itself, not from a bytes copy
-    of it (600 MB at 10^7 records), with a progress bar in bytes."""
-    buffers = []
-    with progress.bar(sum(p.nbytes for p in parts), "upload", unit="B", unit_scale=True) as done:
-        for part in parts:
-            buffer = ctx.buffer(reserve=part.nbytes)
-            rows = max(1, UPLOAD_STEP_BYTES // part.dtype.itemsize)
-            for start in range(0, len(part), rows):
-                piece = part[start:start + rows]
-                buffer.write(piece, offset=start * part.dtype.itemsize)
-                done.update(piece.nbytes)
-            buffers.append(buffer)
-    return buffers
-
-
-class SplatGeometry:
-    """The scene's splat records (every LOD level), resident on the GPU in chunks of at most
-    ``max_buffer_bytes`` each, and per chunk the index buffer of the records a view draws
-    from it: a frame uploads only the indices.
-
-    Positions in the draw list map to chunks because a draw list is ascending (models in
-    record order, each model's nodes in index order): chunk k draws the slice
-    ``index_bounds[k] : index_bounds[k + 1]`` of it.
-    """
-
-    def __init__(self, ctx: moderngl.Context, records: np.ndarray,
-                 max_buffer_bytes: int = MAX_BUFFER_BYTES, sh: np.ndarray | None = None) -> None:
-        self.ctx = ctx
-        self.count = len(records)
-        self.sh_count = 0 if sh is None else sh.shape[1]
-        self.sh_table = None if sh is None else _sh_table(ctx, sh)
-        per_chunk = max(1, max_buffer_bytes // records.dtype.itemsize)
-        self.record_bounds = [*range(0, self.count, per_chunk), self.count]
-        if self.count == 0:  # a zero-size buffer is invalid in GL: one chunk, one dummy record
-            self.record_bounds = [0, 0]
-        chunks = list(itertools.pairwise(self.record_bounds))
-        data = records if self.count else np.zeros(1, records.dtype)
-        self.buffers = _upload(ctx, [data[lo:max(hi, lo + 1)] for lo, hi in chunks])
-        self.index_buffers = [ctx.buffer(reserve=4 * max(hi - lo, 1)) for lo, hi in chunks]
-        self.index_bounds = [0] * len(self.record_bounds)
-        self._arrays: dict[tuple[int, int, bool], moderngl.VertexArray] = {}
-
-    @property
-    def chunks(self) -> int:
-        return len(self.buffers)
-
-    def set_indices(self, indices: np.ndarray) -> None:
-        """Upload a draw list: ascending record indices."""
-        indices = np.ascontiguousarray(indices, np.uint32)
-        if self.chunks > 1 and np.any(indices[1:] <= indices[:-1]):
-            raise ValueError("a draw list over several splat buffers must be ascending")
-        self.index_bounds = [int(i) for i in np.searchsorted(indices, self.record_bounds)]
-        self.index_bounds[-1] = len(indices)
-        for k, buffer in enumerate(self.index_buffers):
-            lo, hi = self.index_bounds[k], self.index_bounds[k + 1]
-            if hi > lo:
-                buffer.write(indices[lo:hi] - np.uint32(self.record_bounds[k]))
-
-    def pieces(self, first: int, count: int, indexed: bool = True):
-        """(chunk, first, count) of each chunk's share of positions first .. first + count - 1
-        of the draw list (``indexed``) or of the records."""
-        bounds = self.index_bounds if indexed else self.record_bounds
-        for k in range(self.chunks):
-            lo, hi = max(first, bounds[k]), min(first + count, bounds[k + 1])
-            if hi > lo:
-                yield k, lo - bounds[k], hi - lo
-
-    def vertex_array(self, program: moderngl.Program, chunk: int, indexed: bool = True):
-        key = (id(program), chunk, indexed)
-        if key not in self._arrays:
-            self._arrays[key] = self.ctx.vertex_array(
-                program, [(self.buffers[chunk], SPLAT_FORMAT, *SPLAT_ATTRIBUTES)],
-                index_buffer=self.index_buffers[chunk] if indexed else None,
-                index_element_size=4, skip_errors=True,
-            )
-        return self._arrays[key]
-
-    def bind_sh(self, program: moderngl.Program) -> None:
-        """Bind the SH table (captures) and tell ``program`` its coefficients per record."""
-        if self.sh_table is not None:
-            self.sh_table.use(location=SH_TABLE_UNIT)
-        set_uniforms(program, {"sh_count": self.sh_count, "sh_table": SH_TABLE_UNIT})
-
-    def release(self) -> None:
-        for vao in self._arrays.values():
-            vao.release()
-        for buffer in (*self.buffers, *self.index_buffers):
-            buffer.release()
-        if self.sh_table is not None:
-            self.sh_table.release()
-
-
-def _sh_table(ctx: moderngl.Context, sh: np.ndarray) -> moderngl.Texture:
-    """The (N, K, 3) coefficients as an RGB32F texture, SH_TABLE_WIDTH texels a row (splat.vert's
-    sh_coefficient()); a one-line error where the implementation's largest side is too small."""
-    texels = sh.reshape(-1, 3)
-    rows = max(1, -(-len(texels) // SH_TABLE_WIDTH))
-    if rows > ctx.info["GL_MAX_TEXTURE_SIZE"]:
-        raise DofsplatError(f"{len(sh)} splats of {sh.shape[1]} SH coefficients need an SH table "
-                            f"of {rows} rows, beyond this GL's {ctx.info['GL_MAX_TEXTURE_SIZE']}")
-    table = np.zeros((rows * SH_TABLE_WIDTH, 3), np.float32)
-    table[:len(texels)] = texels
-    tex = ctx.texture((SH_TABLE_WIDTH, rows), 3, table, dtype="f4")
-    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    return tex
 
 
 def draw_splats(program, geometry: SplatGeometry, frame_values: dict, ranges) -> None:
@@ -412,86 +286,6 @@ class ResolvePass:
         })
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         return tex
-
-
-@dataclass
-class AlphaTarget:
-    """The alpha pass's RGBA32F targets: (sum T alpha c, A) and (sum T alpha z, 0, 0, A), A the
-    composited opacity 1 - T; the second is the postfilter's depth (its .a / .r the inverse of
-    the opacity-weighted mean depth, as a layer's sum rho / sum rho z)."""
-
-    image: moderngl.Texture
-    depth: moderngl.Texture
-    fbo: moderngl.Framebuffer
-
-    # What the postfilter reads of a layer (LayerTarget): the weight in .a of the first, the
-    # weighted depth in .r of the second; the depth target holds both.
-    @property
-    def color_weight(self) -> moderngl.Texture:
-        return self.depth
-
-    @property
-    def depth_opacity_range(self) -> moderngl.Texture:
-        return self.depth
-
-    def release(self) -> None:
-        for obj in (self.fbo, self.image, self.depth):
-            obj.release()
-
-
-class AlphaPass:
-    """Alpha compositing (NumPy twin: dofsplat.reference.alpha.alpha_composite_pass): the draw
-    list, sorted nearest first, drawn in one pass with premultiplied (alpha c, alpha) blended
-    front to back ("under": dst += (1 - dst.a) src) into targets cleared to 0 (GL blends in
-    primitive order), then the background under it all (rgb += (1 - A) background, A kept)."""
-
-    def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
-        self.ctx = ctx
-        self.disc_profile = disc_profile
-        self.program = load_program(ctx, vertex="splat.vert", geometry="splat.geom",
-                                    fragment="alpha_composite.frag")
-        self.background = load_program(ctx, vertex="fullscreen.vert",
-                                       fragment="alpha_background.frag")
-        self.background_vao = ctx.vertex_array(self.background, [])
-        self._targets: dict[tuple[int, int], AlphaTarget] = {}
-
-    def target(self, size: tuple[int, int]) -> AlphaTarget:
-        if size not in self._targets:
-            image = self.ctx.texture(size, 4, dtype="f4")
-            depth = self.ctx.texture(size, 4, dtype="f4")
-            for tex in (image, depth):
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
-        return self._targets[size]
-
-    def run(self, geometry: SplatGeometry, frame_values: dict, count: int,
-            size: tuple[int, int], background) -> AlphaTarget:
-        """Composite the first ``count`` entries of the uploaded draw list (in that order)."""
-        ctx = self.ctx
-        target = self.target(size)
-        target.fbo.use()
-        target.fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.disable(moderngl.DEPTH_TEST)
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_equation = moderngl.FUNC_ADD
-        ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
-        self.disc_profile.use(location=DISC_PROFILE_UNIT)
-        set_uniforms(self.program, {**frame_values, "disc_profile_table": DISC_PROFILE_UNIT})
-        geometry.bind_sh(self.program)
-        if count:
-            geometry.vertex_array(self.program, 0).render(moderngl.POINTS, vertices=count)
-        # The background under the splats: colour weighted by 1 - A, the opacity A kept.
-        ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
-        set_uniforms(self.background, {"background": tuple(float(c) for c in background)})
-        self.background_vao.render(moderngl.TRIANGLES, vertices=3)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE
-        ctx.disable(moderngl.BLEND)
-        return target
-
-    def release(self) -> None:
-        for target in self._targets.values():
-            target.release()
-        self._targets = {}
 
 
 def read_texture(tex: moderngl.Texture) -> np.ndarray:

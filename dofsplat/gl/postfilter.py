@@ -17,7 +17,8 @@ import math
 import moderngl
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX
-from dofsplat.gl.passes import AlphaTarget, LayerTarget
+from dofsplat.gl.alpha import AlphaTarget
+from dofsplat.gl.passes import LayerTarget
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.scene.camera import Lens
 from dofsplat.view import View

@@ -16,16 +16,16 @@ import numpy as np
 from dofsplat import progress
 from dofsplat.constants import LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
+from dofsplat.gl.alpha import AlphaPass
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
+from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
-    AlphaPass,
     LayerPasses,
     LayerTarget,
     LayerTargets,
     ResolvePass,
     SetupPass,
-    SplatGeometry,
     read_texture,
     view_uniforms,
 )
@@ -68,7 +68,7 @@ class Renderer:
         self.gl_renderer = gl_renderer(self.ctx)
         self.layer_passes = LayerPasses(self.ctx)
         self.resolve_pass = ResolvePass(self.ctx)
-        self.alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
+        self._alpha_pass: AlphaPass | None = None  # made for the first capture (alpha) view
         self._sort_ms = 0.0  # the alpha views' depth sorts of the frame rendered last
         self._setup_pass: SetupPass | None = None
         self._postfilter_pass: PostfilterPass | None = None
@@ -121,7 +121,9 @@ class Renderer:
         self._geometry.set_indices(order)
         self._level0_indices_uploaded = False  # the index buffer holds a sorted list now
         size = (view.width, view.height)
-        target = self.alpha_pass.run(self._geometry, view_uniforms(view), len(order), size,
+        if self._alpha_pass is None:
+            self._alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
+        target = self._alpha_pass.run(self._geometry, view_uniforms(view), len(order), size,
                                      scene.render.background)
         return target, 1
 
@@ -269,7 +271,7 @@ class Renderer:
             if self._postfilter_pass is None:
                 self._postfilter_pass = PostfilterPass(self.ctx)
             if layers:  # an empty view is the background, which a blur leaves as it is
-                depth = (self.alpha_pass.target((views[0].width, views[0].height))
+                depth = (self._alpha_pass.target((views[0].width, views[0].height))
                          if views[0].alpha_compositing else self._targets[0])
                 tex = self._postfilter_pass.run(tex, depth, views[0], scene.lens)
             return np.flipud(read_texture(tex)).copy(), layers
@@ -318,7 +320,8 @@ class Renderer:
         for obj in (self._geometry, self._targets):
             if obj is not None:
                 obj.release()
-        self.alpha_pass.release()
+        if self._alpha_pass is not None:
+            self._alpha_pass.release()
         self._geometry = self._targets = None
         self._splat_set = self._last_draw = None
         self._scene_key = None

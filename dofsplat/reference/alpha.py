@@ -1,5 +1,5 @@
 """NumPy twin of the alpha-compositing pass (``[render] compositing = "alpha"``, the captures'
-own model; shaders/alpha_composite.frag, ``dofsplat.gl.passes.AlphaPass``).
+own model; shaders/alpha_composite.frag, ``dofsplat.gl.alpha.AlphaPass``).
 
 Every fragment is composited "over" in the order of its splat, which is the draw order
 (``dofsplat.pipeline.depth_order``: nearest centre view depth first), with
