@@ -11,11 +11,11 @@ import numpy as np
 from dofsplat.atomic import atomic_output
 
 
-def json_ready(value: Any, non_finite: Literal["string", "null"]) -> Any:
+def json_ready(value: Any, non_finite: Literal["string", "null", "keep"]) -> Any:
     """``value`` with NumPy scalars and arrays as Python ones, tuples as lists, keys and paths as
     strings, and non-finite floats as ``"inf"`` / ``"nan"`` strings (batch stats and manifests,
-    where an infinite focus distance is a value) or ``null`` (benchmark results, where it means
-    "not measured")."""
+    where an infinite focus distance is a value), ``null`` (benchmark results, where it means
+    "not measured") or kept as floats (``"keep"``: TOML, which writes them as ``inf``)."""
     if isinstance(value, dict):
         return {str(k): json_ready(v, non_finite) for k, v in value.items()}
     if isinstance(value, list | tuple):
@@ -25,7 +25,7 @@ def json_ready(value: Any, non_finite: Literal["string", "null"]) -> Any:
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
-        return str(value) if non_finite == "string" else None
+        return {"string": str(value), "null": None, "keep": value}[non_finite]
     if isinstance(value, Path):
         return str(value)
     return value

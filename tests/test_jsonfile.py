@@ -29,6 +29,13 @@ def test_non_finite_floats_as_null_for_benchmarks():
     json.dumps(out, allow_nan=False)
 
 
+def test_non_finite_floats_kept_for_toml():
+    """The viewer's scene TOML writes an infinite focus as TOML's own inf."""
+    out = json_ready(VALUE, "keep")
+    assert out["focus"] == math.inf and out["neg"] == -math.inf and math.isnan(out["nan"])
+    assert out["1"] == [0.5, 3] and type(out["1"][1]) is int and out["p"] == "x/y.png"
+
+
 def test_atomic_writer_refuses_a_missing_folder_and_leaves_nothing(tmp_path):
     with pytest.raises(DofsplatError, match="does not exist"):
         write_json_atomic(tmp_path / "no" / "s.json", {"a": 1})

@@ -14,6 +14,7 @@ from typing import Any
 
 from dofsplat.atomic import atomic_output
 from dofsplat.errors import DofsplatError
+from dofsplat.jsonfile import json_ready
 from dofsplat.scene import Scene
 from dofsplat.scene.schema import ARRAY_SECTIONS, SCHEMA
 
@@ -90,15 +91,6 @@ def _is_table_array(value: Any) -> bool:
 # --- scenes -----------------------------------------------------------------------------------
 
 
-def _plain(value: Any) -> Any:
-    """Tuples to lists and NumPy scalars to Python numbers, for the writer."""
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    if hasattr(value, "item") and not isinstance(value, str):
-        return value.item()
-    return value
-
-
 def _section(obj: Any, section: str) -> dict:
     """The schema keys of ``section`` that ``obj`` (a scene dataclass) holds, None left out."""
     out = {}
@@ -106,7 +98,7 @@ def _section(obj: Any, section: str) -> dict:
         if hasattr(obj, name):
             value = getattr(obj, name)
             if value is not None:
-                out[name] = _plain(value)
+                out[name] = json_ready(value, "keep")
     return out
 
 
