@@ -92,7 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     view = commands.add_parser(
         "view", help="open the interactive viewer (a window: needs a display)",
         description="Interactive viewer: lens and render sliders, orbit camera, click to "
-                    "focus. Needs a display (under Xvfb: xvfb-run -a dofsplat view).")
+                    "focus, focus overlays, comparison with accum, keyframes for batch. SCENE "
+                    "may be a batch spec (its first keyframe is shown). Needs a display (under "
+                    "Xvfb: xvfb-run -a dofsplat view).")
     add_scene_overrides(view)
     view.add_argument("--frames", type=int,
                       help="render N frames in the window, then exit (non-interactive)")
@@ -102,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--save-prefix", default="dofsplat-view",
                       help="files the keys save: PREFIX-NNN.png/.exr/.toml "
                            "(default: dofsplat-view)")
+    view.add_argument("--overlay", choices=("none", "coc", "peaking"), default="none",
+                      help="start with an overlay: the CoC map or focus peaking (key O)")
+    view.add_argument("--compare", choices=("split", "heat"),
+                      help="start in the comparison mode: fast | accum split screen, or their "
+                           "difference heat map (keys C, H)")
     view.set_defaults(run=cmd_view)
 
     from dofsplat.batch import register as register_batch  # argparse only: no tqdm, no GL

@@ -1,58 +1,51 @@
 """The viewer window: a glfw window (GL 4.3 core, :mod:`dofsplat.viewer.window`) whose context
-the ``Renderer`` renders on, the image drawn 1:1 beside a Dear ImGui panel
+the ``Renderer`` renders on, the image drawn beside a Dear ImGui panel
 (:mod:`dofsplat.viewer.panel`, which sees the viewer as a
-:class:`~dofsplat.viewer.state.PanelHost`), and the input handlers
-(:mod:`dofsplat.viewer.input`). ``step`` runs one frame (events, render when something changed,
-draw, swap) and can read the window back.
+:class:`~dofsplat.viewer.state.PanelHost`), the input handlers (:mod:`dofsplat.viewer.input`)
+and the actions that save and open files (:mod:`dofsplat.viewer.actions`). ``step`` runs one
+frame (events, render what is needed, draw, swap) and can read the window back.
 
-With method ``accum`` the lens-sample views are rendered one per frame while the view is still
-and averaged, in an order that spreads the first samples over the lens: after all of them the
-image is the one ``render(method="accum")`` gives (the same views, averaged). One view at a time
-is drawn with the Renderer's per-view API (``Renderer.render_view``, and ``render_stats`` for
-the panel's figures).
+What is rendered when is :class:`~dofsplat.viewer.frames.FrameSource`'s: interaction frames
+while the user drags (``moving``: input in the last ``SETTLE_S``), the full image once input
+stops, then lens samples. What is shown is that image, or the comparison of the fast image
+with ``accum``'s, with an overlay (:mod:`dofsplat.viewer.overlays`) over it.
 """
 
 import dataclasses
+import math
 import time
-import tomllib
 from pathlib import Path
 
 import glfw
 import moderngl
 import numpy as np
 
-from dofsplat.constants import EMPTY_COVERAGE, MAX_LAYERS
+from dofsplat.constants import MAX_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.renderer import Renderer
-from dofsplat.image_io import check_output_path, write_image
 from dofsplat.scene import Scene
 from dofsplat.scene.overrides import apply_overrides
+from dofsplat.viewer import overlays
+from dofsplat.viewer.actions import Actions
 from dofsplat.viewer.controls import OrbitCamera
+from dofsplat.viewer.depth import DepthCache, depth_near
 from dofsplat.viewer.display import ImageDisplay, read_window
+from dofsplat.viewer.focus import depth_of_field, signed_coc_px
+from dofsplat.viewer.frames import FrameSource
 from dofsplat.viewer.input import FLY_KEYS, MAX_FLY_STEP_S, InputHandlers
-from dofsplat.viewer.state import Limits
+from dofsplat.viewer.interaction import SETTLE_S
+from dofsplat.viewer.state import Limits, scene_focal_length
 from dofsplat.viewer.window import GL_VERSION, check_display, import_ui, open_window
 
 #: Window colour around the image (behind the panel), sRGB.
 CLEAR_COLOR = (0.1, 0.1, 0.11)
+#: Defaults of the focus overlays and the heat map (the panel's sliders change them).
+DEFAULT_COC_SCALE_PX = 16.0
+DEFAULT_PEAKING_PX = 1.0
+DEFAULT_HEAT_SCALE = 0.05
 
 
-def _spread_order(points: np.ndarray) -> list[int]:
-    """Greedy farthest-point order of lens points: every prefix covers the lens evenly."""
-    n = len(points)
-    if n == 0:
-        return []
-    order = [int(np.argmin(np.linalg.norm(points, axis=1)))]
-    nearest = np.linalg.norm(points - points[order[0]], axis=1)
-    for _ in range(n - 1):
-        nearest[order] = -1.0
-        i = int(np.argmax(nearest))
-        order.append(i)
-        nearest = np.minimum(nearest, np.linalg.norm(points - points[i], axis=1))
-    return order
-
-
-class Viewer(InputHandlers):
+class Viewer(InputHandlers, Actions):
     """One viewer window on ``scene``. ``source`` is the scene's TOML (for writing it back with
     its models); ``save_prefix`` names the files the keys save."""
 
@@ -63,24 +56,27 @@ class Viewer(InputHandlers):
         from dofsplat.viewer import panel  # imports imgui-bundle
 
         self._imgui, self._panel = imgui, panel
-        self.source = Path(source) if source is not None else scene.path
-        self.scene = scene
-        self.limits = Limits.of(scene)
-        self.scene_focal_length = _scene_focal_length(self.source)
-        self.focal_length = panel.focal_length(scene.camera.fov_y, self.scene_focal_length)
-        self.controls = OrbitCamera(scene.camera)
         self.show_panel = show_panel
         self.save_prefix = save_prefix
         self.message = ""
-        self.stats: dict[str, object] = {}
-        self.image: np.ndarray | None = None
         self.frame_ms = 0.0
-        self._key: tuple | None = None
-        self._accum: dict | None = None
+        self.overlay = "none"
+        self.coc_scale_px = DEFAULT_COC_SCALE_PX
+        self.peaking_px = DEFAULT_PEAKING_PX
+        self.heat_map = False
+        self.heat_scale = DEFAULT_HEAT_SCALE
+        self.keyframes: list[Scene] = []
+        self.keyframe_images: list[np.ndarray] = []
+        self.depths = DepthCache()
+        self._touched = -math.inf
+        self._panel_held = False
+        self._render_ms = 0.0
+        self._display_key: tuple | None = None
         self._last_step = time.perf_counter()
+        self.set_scene(scene, Path(source) if source is not None else scene.path)
 
         self.window = open_window(scene.camera.width + panel.PANEL_WIDTH * show_panel,
-                                   scene.camera.height, f"dofsplat view - {_name(self.source)}")
+                                   scene.camera.height, f"dofsplat view - {self.source_name}")
         try:
             try:
                 self.ctx = moderngl.create_context(require=GL_VERSION[0] * 100
@@ -89,6 +85,7 @@ class Viewer(InputHandlers):
                 raise DofsplatError(f"cannot use the window's OpenGL context: {err}") from None
             self.renderer = Renderer(self.ctx)
             self.ctx.error  # noqa: B018  (reading clears errors that ctx.info's queries left)
+            self.frames = FrameSource(self.renderer)
             self.display = ImageDisplay(self.ctx)
             imgui.create_context()
             self.io = imgui.get_io()
@@ -104,6 +101,20 @@ class Viewer(InputHandlers):
         glfw.swap_interval(1 if vsync else 0)
 
     # --- the scene as shown ------------------------------------------------------------------
+    def set_scene(self, scene: Scene, source: Path | None) -> None:
+        """Show ``scene`` (its models from ``source``) from its own camera."""
+        self.source = source
+        self.scene = scene
+        self.limits = Limits.of(scene)
+        self.scene_focal_length = scene_focal_length(source)
+        self.focal_length = self._panel.focal_length(scene.camera.fov_y,
+                                                     self.scene_focal_length)
+        self.controls = OrbitCamera(scene.camera)
+
+    @property
+    def source_name(self) -> str:
+        return self.source.name if self.source is not None else "scene"
+
     def apply(self, **changes) -> None:
         """Change lens or render settings (the panel's sliders call this): the overrides of
         ``apply_overrides``, validated as a scene file is; ``layers=None`` is automatic."""
@@ -146,62 +157,102 @@ class Viewer(InputHandlers):
     def gl_renderer(self) -> str:
         return self.renderer.gl_renderer
 
+    # --- what FrameSource holds, for the panel and the tests ---------------------------------
+    @property
+    def image(self) -> np.ndarray | None:
+        return self.frames.image
+
+    @property
+    def stats(self) -> dict[str, object]:
+        return self.frames.stats
+
     @property
     def accumulating(self) -> bool:
-        return self._accum is not None
+        return self.frames.accumulation is not None
 
     @property
     def accum_count(self) -> int:
-        return self._accum["count"] if self._accum else 0
+        return self.frames.accumulation.count if self.accumulating else 0
 
     @property
     def accum_total(self) -> int:
-        return len(self._accum["frames"]) if self._accum else 0
+        return len(self.frames.accumulation.frames) if self.accumulating else 0
 
-    # --- rendering ---------------------------------------------------------------------------
-    def _render(self, scene: Scene) -> bool:
-        """Render what changed; returns whether the image is new."""
-        key = (scene.camera, scene.lens, scene.render)
-        progressive = scene.render.method == "accum" and scene.lens.aperture_radius > 0.0
-        if key != self._key:
-            self._key = key
-            self._accum = None
-            if progressive:
-                frames = self.renderer.views(scene, "accum", scene.render.samples)
-                eyes = np.array([f.eye_local for f in frames])  # the eye moves across the lens
-                offsets = eyes - eyes.mean(axis=0)
-                self._accum = {"frames": frames, "order": _spread_order(offsets), "count": 0,
-                               "layers": 0, "sum": None}
-            else:
-                self.image = self.renderer.render(scene)
-                self.stats = dict(self.renderer.stats)
-                self.display.upload(self.image)
-                return True
-        acc = self._accum
-        if acc is None or acc["count"] >= len(acc["frames"]):
-            return False
-        start = time.perf_counter()
-        frame = acc["frames"][acc["order"][acc["count"]]]
-        # One lens-sample view, as Renderer.render(method="accum") renders each of them.
-        image, used = self.renderer.render_view(scene, frame)
-        view = image.astype(np.float64)
-        acc["sum"] = view if acc["sum"] is None else acc["sum"] + view
-        acc["count"] += 1
-        acc["layers"] = max(acc["layers"], used)
-        self.image = (acc["sum"] / acc["count"]).astype(np.float32)
-        ms = 1e3 * (time.perf_counter() - start)
-        self.stats = self.renderer.render_stats(scene, "accum", acc["frames"], ms, acc["layers"])
-        self.display.upload(self.image)
-        return True
+    @property
+    def moving(self) -> bool:
+        """The user is moving the view: input came in the last ``SETTLE_S`` and the gesture
+        has not ended (a released button, key or slider ends it at once)."""
+        return time.perf_counter() - self._touched < SETTLE_S
 
-    def _idle(self) -> bool:
-        """Nothing to render: wait for events instead of spinning."""
-        if self._held & FLY_KEYS.keys():
-            return False
-        if self._accum is not None and self._accum["count"] < len(self._accum["frames"]):
-            return False
+    def touch(self) -> None:
+        """Input that moves the view arrived (the handlers call this)."""
+        self._touched = time.perf_counter()
+
+    def release(self) -> None:
+        """The gesture ended (button, fly key or slider let go): the full image is due now."""
+        self._touched = -math.inf
+
+    def depth_of_field(self) -> tuple[float, float]:
+        """Near and far limits of acceptable sharpness for the peaking threshold (px)."""
         scene = self.view_scene()
-        return (scene.camera, scene.lens, scene.render) == self._key
+        return depth_of_field(scene.camera, scene.lens, self.peaking_px)
+
+    def coc_map(self) -> np.ndarray | None:
+        """The signed CoC (px) of each pixel of the current view, or None until its depth map
+        has been rendered (it is, once the view holds still with an overlay on)."""
+        scene = self.view_scene()
+        depth = self.depths.cached(scene)
+        return None if depth is None else signed_coc_px(depth, scene.camera, scene.lens)
+
+    # --- rendering and showing ---------------------------------------------------------------
+    def _render(self, scene: Scene) -> None:
+        start = time.perf_counter()
+        moving = self.moving
+        overhead = max(self.frame_ms - self._render_ms, 0.0)
+        new = self.frames.update(scene, moving, overhead)
+        if self.overlay != "none" and not moving and self.frames.shown_is_full:
+            self.depths.get(self.renderer, scene)  # once per view: the overlays' depth map
+        key = (self.overlay, self.coc_scale_px, self.peaking_px, self.heat_map,
+               self.heat_scale, scene.lens, self.depths.cached(scene) is not None)
+        if new or key != self._display_key:
+            self._display_key = key
+            self.display.upload(self.composed(scene))
+        self._render_ms = 1e3 * (time.perf_counter() - start)
+
+    def composed(self, scene: Scene) -> np.ndarray:
+        """The picture the window shows: the comparison (split screen or heat map) once its
+        truth has a sample, else the frame shown; the overlay over it where the view's depth
+        map is at hand (an interaction frame is scaled up to the full size for it)."""
+        frames = self.frames
+        shown = frames.shown
+        if frames.compare and frames.truth is not None and frames.shown_is_full:
+            if self.heat_map:
+                rgb = overlays.heat_colours(overlays.difference(frames.fast, frames.truth),
+                                            self.heat_scale)
+            else:
+                rgb = overlays.split(frames.fast[..., :3], frames.truth[..., :3],
+                                     frames.fast.shape[1] // 2)
+            shown = overlays.with_alpha(rgb)
+        coc = self.coc_map() if self.overlay != "none" else None
+        if coc is None:
+            return shown
+        if shown.shape[:2] != coc.shape:  # nearest-texel upscale, as the display draws it
+            rows = np.arange(coc.shape[0]) * shown.shape[0] // coc.shape[0]
+            cols = np.arange(coc.shape[1]) * shown.shape[1] // coc.shape[1]
+            shown = shown[rows][:, cols]
+        if self.overlay == "coc":
+            return overlays.with_alpha(overlays.coc_colours(coc, self.coc_scale_px))
+        return overlays.with_alpha(overlays.peaking(shown, coc, self.peaking_px))
+
+    def _idle_for(self) -> float | None:
+        """Seconds to wait for input before the next frame (None: render now)."""
+        if self._held & FLY_KEYS.keys():
+            return None
+        if self.frames.needs_work(self.view_scene(), self.moving):
+            return None
+        if self.moving:  # the full image is due once input has stopped for SETTLE_S
+            return max(SETTLE_S - (time.perf_counter() - self._touched), 0.0) + 1e-3
+        return 0.5
 
     # --- one frame ---------------------------------------------------------------------------
     def step(self, *, capture: bool = False, wait: bool = False) -> np.ndarray | None:
@@ -210,8 +261,9 @@ class Viewer(InputHandlers):
         imgui = self._imgui
         glfw.make_context_current(self.window)
         start = time.perf_counter()
-        if wait and self._idle():
-            glfw.wait_events_timeout(0.5)
+        idle = self._idle_for() if wait else None
+        if idle:
+            glfw.wait_events_timeout(idle)
         else:
             glfw.poll_events()
         now = time.perf_counter()
@@ -223,11 +275,17 @@ class Viewer(InputHandlers):
         self.ctx.screen.use()
         self.ctx.viewport = (0, 0, fw, fh)
         self.ctx.clear(*CLEAR_COLOR, 1.0)
-        self.display.draw((self.panel_width_px, 0))
+        self.display.draw((self.panel_width_px, 0), self.image_size)
         self.impl.process_inputs()
         imgui.new_frame()
         if self.show_panel:
             self._panel.draw_panel(self, glfw.get_window_size(self.window)[1])
+        if imgui.is_any_item_active():  # a slider held: the panel is being dragged
+            self.touch()
+            self._panel_held = True
+        elif self._panel_held:
+            self._panel_held = False
+            self.release()
         imgui.render()
         self.ctx.error  # noqa: B018  (PyOpenGL raises on any error left pending)
         self.impl.render(imgui.get_draw_data())
@@ -261,7 +319,7 @@ class Viewer(InputHandlers):
             glfw.destroy_window(self.window)
             glfw.terminate()
 
-    # --- actions -----------------------------------------------------------------------------
+    # --- camera and focus --------------------------------------------------------------------
     def reset_camera(self) -> None:
         self.controls.reset()
 
@@ -272,32 +330,13 @@ class Viewer(InputHandlers):
 
     def depth_at(self, x: int, y: int) -> float | None:
         """View depth of the nearest surface at image pixel (x, y) (y down), from the pinhole
-        view's first layer (level 0): Σρz / Σρ. Empty pixels take the nearest covered one
-        within 2 pixels; None where there is none."""
+        view's first layer (:mod:`dofsplat.viewer.depth`); an empty pixel takes the nearest
+        covered one within 2 pixels; None where there is none."""
         scene = self.view_scene()
         w, h = scene.camera.width, scene.camera.height
         if not (0 <= x < w and 0 <= y < h):
             return None
-        pinhole = apply_overrides(scene, aperture_radius=0.0)
-        pinhole = dataclasses.replace(pinhole, render=dataclasses.replace(pinhole.render,
-                                                                          layers=1))
-        frame = self.renderer.views(pinhole, "postfilter")[0]  # the pinhole centre view
-        layers = self.renderer.view_layers(pinhole, frame)
-        self._key = None  # the view's index buffer now holds level 0: render afresh next
-        if not layers.color_weights:
-            return None
-        weight = layers.color_weights[0][..., 3]
-        depth_sum = layers.depth_opacity_ranges[0][..., 0]
-        row = h - 1 - y  # GL orientation: row 0 at the bottom
-        best = None
-        for dy in range(-2, 3):
-            for dx in range(-2, 3):
-                r, c = row + dy, x + dx
-                if 0 <= r < h and 0 <= c < w and weight[r, c] > EMPTY_COVERAGE:
-                    d2 = dx * dx + dy * dy
-                    if best is None or d2 < best[0]:
-                        best = (d2, float(depth_sum[r, c] / weight[r, c]))
-        return None if best is None else best[1]
+        return depth_near(self.depths.get(self.renderer, scene), x, y)
 
     def window_to_image(self, x: float, y: float) -> tuple[int, int] | None:
         """Window coordinates (glfw's, y down) to image pixel coordinates, None off the image."""
@@ -316,54 +355,3 @@ class Viewer(InputHandlers):
         self.apply(focus_distance=depth)
         self.message = f"focused at {depth:.4g}"
         return depth
-
-    def _next_path(self, suffix: str) -> Path:
-        n = 1
-        while Path(f"{self.save_prefix}-{n:03d}{suffix}").exists():
-            n += 1
-        return Path(f"{self.save_prefix}-{n:03d}{suffix}")
-
-    def save_image(self, path: str | Path | None = None, *, exr: bool = False) -> Path | None:
-        """Write the rendered image (no panel): PNG sRGB 8-bit, or EXR linear RGBA."""
-        if self.image is None:
-            return None
-        path = Path(path) if path is not None else self._next_path(".exr" if exr else ".png")
-        try:
-            write_image(check_output_path(path), self.image)
-        except DofsplatError as err:
-            self.message = str(err)
-            return None
-        self.message = f"wrote {path}"
-        return path
-
-    def save_scene(self, path: str | Path | None = None) -> Path | None:
-        """Write the current camera, lens and render settings (with the source's lights and
-        models) as a scene TOML that ``load_scene`` reads back to the same view."""
-        from dofsplat.viewer.toml_writer import write_scene_toml
-
-        if self.source is None:
-            self.message = "the scene has no TOML file to copy its models from"
-            return None
-        path = Path(path) if path is not None else self._next_path(".toml")
-        try:
-            write_scene_toml(path, self.view_scene(), self.source)
-        except DofsplatError as err:
-            self.message = str(err)
-            return None
-        self.message = f"wrote {path}"
-        return path
-
-def _name(source: Path | None) -> str:
-    return source.name if source is not None else "scene"
-
-
-def _scene_focal_length(source: Path | None) -> float | None:
-    """``lens.focal_length`` of the scene TOML, where it gives one."""
-    if source is None:
-        return None
-    try:
-        value = tomllib.loads(Path(source).read_text(encoding="utf-8")).get("lens", {})
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return None
-    value = value.get("focal_length") if isinstance(value, dict) else None
-    return float(value) if isinstance(value, int | float) and value > 0 else None

@@ -7,16 +7,19 @@ from pathlib import Path
 
 from dofsplat.errors import DofsplatError
 from dofsplat.image_io import check_output_path
-from dofsplat.scene.flags import load_with_overrides
+from dofsplat.scene.flags import load_with_overrides, scene_overrides
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH
+from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.app import Viewer
 from dofsplat.viewer.display import write_window_image
+from dofsplat.viewer.keyframes import is_batch_spec, load_keyframes
 from dofsplat.viewer.window import check_display, import_ui
 
 
 def run_viewer(args: argparse.Namespace) -> int:
     """``dofsplat view``: the interactive window, or with ``--frames`` N frames, the window
-    saved to ``--screenshot``, exit 0."""
+    saved to ``--screenshot``, exit 0. SCENE may be a batch spec: its keyframes are loaded and
+    the first one shown."""
     start = time.perf_counter()
     if args.frames is not None and args.frames < 1:
         raise DofsplatError(f"--frames must be >= 1 (got {args.frames})")
@@ -26,10 +29,20 @@ def run_viewer(args: argparse.Namespace) -> int:
         check_output_path(args.screenshot)
     check_display()
     import_ui()
-    scene = load_with_overrides(args)
-    viewer = Viewer(scene, source=Path(args.scene or DEFAULT_SCENE_PATH),
-                    vsync=not args.no_vsync and args.frames is None,
+    keyframes = []
+    if args.scene and is_batch_spec(args.scene):
+        source, keyframes = load_keyframes(args.scene)
+        scene = apply_overrides(keyframes[0], **scene_overrides(args))
+    else:
+        source, scene = Path(args.scene or DEFAULT_SCENE_PATH), load_with_overrides(args)
+    viewer = Viewer(scene, source=source, vsync=not args.no_vsync and args.frames is None,
                     save_prefix=args.save_prefix)
+    viewer.keyframes = keyframes
+    viewer.keyframe_images = [None] * len(keyframes)
+    viewer.set_overlay(args.overlay)
+    if args.compare is not None:
+        viewer.set_compare(True)
+        viewer.heat_map = args.compare == "heat"
     frames = args.frames
     try:
         pixels = viewer.step(capture=frames == 1)

@@ -1,7 +1,8 @@
 """Showing the renderer's image in the window, and reading the window back.
 
-The image (linear RGBA, rows top down) goes to a float texture and is drawn 1:1 into its part of
-the window, sRGB-encoded like ``dofsplat render``'s PNG output (IEC 61966-2-1, clipped to 0..1).
+The image (linear RGBA, rows top down) goes to a float texture and is drawn into its part of
+the window, sRGB-encoded like ``dofsplat render``'s PNG output (IEC 61966-2-1, clipped to 0..1):
+1:1, or scaled up (nearest texel) where it is a reduced-resolution interaction frame.
 """
 
 from pathlib import Path
@@ -23,6 +24,7 @@ _FRAGMENT = """
 #version 430 core
 uniform sampler2D image;       // rows top down, as the renderer returns them
 uniform ivec2 origin;          // lower-left corner of the image in the window, pixels
+uniform ivec2 shown_size;      // the size it is drawn at, pixels (at least the texture's)
 out vec4 out_color;
 vec3 srgb(vec3 c) {
     c = clamp(c, 0.0, 1.0);
@@ -30,7 +32,7 @@ vec3 srgb(vec3 c) {
 }
 void main() {
     ivec2 size = textureSize(image, 0);
-    ivec2 p = ivec2(gl_FragCoord.xy) - origin;
+    ivec2 p = (ivec2(gl_FragCoord.xy) - origin) * size / shown_size;
     vec3 c = texelFetch(image, ivec2(p.x, size.y - 1 - p.y), 0).rgb;
     out_color = vec4(srgb(c), 1.0);
 }
@@ -53,16 +55,18 @@ class ImageDisplay:
             self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.texture.write(np.ascontiguousarray(image, np.float32).tobytes())
 
-    def draw(self, origin: tuple[int, int]) -> None:
-        """Draw the image with its lower-left corner at ``origin`` of the bound framebuffer."""
+    def draw(self, origin: tuple[int, int], size: tuple[int, int] | None = None) -> None:
+        """Draw the image with its lower-left corner at ``origin`` of the bound framebuffer,
+        scaled to ``size`` (default: 1:1)."""
         if self.texture is None:
             return
-        w, h = self.texture.size
+        w, h = size or self.texture.size
         self.ctx.viewport = (origin[0], origin[1], w, h)
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
         self.texture.use(location=0)
         self.program["image"].value = 0
         self.program["origin"].value = origin
+        self.program["shown_size"].value = (w, h)
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:

@@ -3,7 +3,10 @@
 
 The callbacks are public so that tests drive the viewer exactly as a user's input would. Input
 over the image moves the camera (drag: orbit; right, middle or shift drag: pan; wheel: zoom;
-click: focus there); input over the panel goes to Dear ImGui.
+click: focus there); input over the panel goes to Dear ImGui. A move calls ``touch``: the viewer
+renders interaction frames until input stops (``release``: the button or key let go, or no
+input for a moment). The handlers only change the camera's state, so
+however many events a frame's ``poll_events`` delivers, the frame renders once, with the last.
 """
 
 import math
@@ -48,6 +51,16 @@ class InputHandlers:
         def set_vsync(self, on: bool) -> None: ...
         def window_to_image(self, x: float, y: float) -> tuple[int, int] | None: ...
         def focus_at(self, x: float, y: float) -> float | None: ...
+        def touch(self) -> None: ...
+        def release(self) -> None: ...
+        def next_overlay(self) -> None: ...
+        def set_compare(self, on: bool) -> None: ...
+        def save_comparison(self, prefix=None): ...
+        def add_keyframe(self) -> int: ...
+        def write_keyframes(self, path=None) -> Path | None: ...
+        def on_drop(self, window, paths: list[str]) -> None: ...
+        frames: Any
+        heat_map: bool
         def _scale(self) -> tuple[float, float]: ...
         @property
         def image_size(self) -> tuple[int, int]: ...
@@ -63,6 +76,7 @@ class InputHandlers:
         glfw.set_cursor_pos_callback(self.window, self.on_cursor_pos)
         glfw.set_mouse_button_callback(self.window, self.on_mouse_button)
         glfw.set_scroll_callback(self.window, self.on_scroll)
+        glfw.set_drop_callback(self.window, self.on_drop)
 
     def _imgui_wants_mouse(self) -> bool:
         imgui = self._imgui
@@ -72,6 +86,8 @@ class InputHandlers:
     def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
         self.impl.keyboard_callback(window, key, scancode, action, mods)
         if action == glfw.RELEASE:
+            if key in self._held and key in FLY_KEYS and not (self._held - {key}) & FLY_KEYS.keys():
+                self.release()  # the last fly key let go
             self._held.discard(key)
             return
         if self.io.want_capture_keyboard:
@@ -89,6 +105,18 @@ class InputHandlers:
             self.reset_camera()
         elif key == glfw.KEY_V:
             self.set_vsync(not self.vsync)
+        elif key == glfw.KEY_O:
+            self.next_overlay()
+        elif key == glfw.KEY_C:
+            self.set_compare(not self.frames.compare)
+        elif key == glfw.KEY_H:
+            self.heat_map = not self.heat_map
+        elif key == glfw.KEY_X:
+            self.save_comparison()
+        elif key == glfw.KEY_K:
+            self.add_keyframe()
+        elif key == glfw.KEY_B:
+            self.write_keyframes()
         elif key in (glfw.KEY_F1, glfw.KEY_TAB):
             self.show_panel = not self.show_panel
         elif key == glfw.KEY_ESCAPE:
@@ -102,6 +130,7 @@ class InputHandlers:
             forward, right, up = (sum(m[i] for m in moves) for i in range(3))
             fast = bool(self._held & {glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT})
             self.controls.fly(forward, right, up, seconds, fast)
+            self.touch()
 
     def on_cursor_pos(self, window, x: float, y: float) -> None:
         self.io.add_mouse_pos_event(x, y)
@@ -121,6 +150,7 @@ class InputHandlers:
             self.controls.pan(dx, dy, self.image_size[1])
         else:
             self.controls.orbit(dx, dy)
+        self.touch()
 
     def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:
         x, y = self._cursor
@@ -139,11 +169,14 @@ class InputHandlers:
         drag = self._drag
         if drag is not None and drag["button"] == button:
             self._drag = None
+            if drag["moved"]:
+                self.release()
             if not drag["moved"] and not drag["pan"]:
                 self.focus_at(x, y)
 
     def on_scroll(self, window, dx: float, dy: float) -> None:
         if self.window_to_image(*self._cursor) is not None and not self._imgui_wants_mouse():
             self.controls.zoom(dy)
+            self.touch()
         else:
             self.io.add_mouse_wheel_event(dx, dy)

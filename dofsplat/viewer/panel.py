@@ -16,6 +16,7 @@ from imgui_bundle import imgui
 
 from dofsplat.constants import MAX_LAYERS
 from dofsplat.scene import METHODS, SHADINGS
+from dofsplat.viewer.overlays import BEHIND_COLOUR, FRONT_COLOUR, OVERLAYS
 from dofsplat.viewer.state import PanelHost
 
 #: Half the height of a 35 mm full-frame sensor, in metres (scene units taken as metres).
@@ -26,9 +27,13 @@ PANEL_WIDTH = 300
 
 HELP = (
     "Mouse on the image: click = focus there; drag = orbit; right/middle or shift drag = pan; "
-    "wheel = zoom.  Keys: WASD fly (Q/E down/up, shift fast), R reset camera, P save PNG "
-    "(shift: EXR), T save scene TOML, V vsync, F1 or Tab panel, Esc quit."
+    "wheel = zoom; drop a file = open it.  Keys: WASD fly (Q/E down/up, shift fast), R reset "
+    "camera, O overlay (CoC map, focus peaking), C compare with accum, H heat map, X save both "
+    "compared images, K add keyframe, B write keyframes as a batch spec, P save PNG (shift: "
+    "EXR), T save scene TOML, V vsync, F1 or Tab panel, Esc quit."
 )
+#: The overlays' names in the panel, by OVERLAYS' order.
+OVERLAY_LABELS = ("none", "CoC map", "focus peaking")
 
 
 def focal_length(fov_y_deg: float, scene_focal_length: float | None = None) -> float:
@@ -57,6 +62,8 @@ def draw_panel(viewer: PanelHost, height: float) -> None:
     imgui.push_item_width(-110.0)
     _statistics(viewer)
     _lens(viewer)
+    _focus_overlays(viewer)
+    _comparison(viewer)
     _render_settings(viewer)
     _camera(viewer)
     imgui.pop_item_width()
@@ -82,6 +89,9 @@ def _lens(viewer: PanelHost) -> None:
     if changed and not infinite:
         viewer.apply(focus_distance=min(max(p, limits.focus_min), limits.focus_max))
     imgui.end_disabled()
+    near, far = viewer.depth_of_field()
+    far_text = "inf" if math.isinf(far) else f"{far:.4g}"
+    imgui.text(f"sharp (CoC < {viewer.peaking_px:.3g} px): {near:.4g} to {far_text}")
 
     a = lens.aperture_radius
     changed, a = imgui.slider_float("aperture radius", a, 0.0, limits.aperture_max, "%.4f",
@@ -102,6 +112,51 @@ def _lens(viewer: PanelHost) -> None:
     changed, kappa = imgui.slider_float("kappa", lens.kappa, 0.05, 2.0, "%.3f")
     if changed:
         viewer.apply(kappa=min(max(kappa, 0.05), 2.0))
+
+
+def _focus_overlays(viewer: PanelHost) -> None:
+    imgui.separator_text("Focus overlays (O)")
+    changed, index = imgui.combo("overlay", OVERLAYS.index(viewer.overlay), list(OVERLAY_LABELS))
+    if changed:
+        viewer.set_overlay(OVERLAYS[index])
+    changed, threshold = imgui.slider_float("sharp under (px)", viewer.peaking_px, 0.1, 10.0,
+                                            "%.2f", imgui.SliderFlags_.logarithmic)
+    if changed:
+        viewer.peaking_px = min(max(threshold, 0.1), 10.0)
+    if viewer.overlay == "coc":
+        changed, scale = imgui.slider_float("CoC scale (px)", viewer.coc_scale_px, 1.0, 100.0,
+                                            "%.1f", imgui.SliderFlags_.logarithmic)
+        if changed:
+            viewer.coc_scale_px = min(max(scale, 1.0), 100.0)
+        imgui.text_colored((*FRONT_COLOUR, 1.0), f"in front: +{viewer.coc_scale_px:.3g} px")
+        imgui.same_line()
+        imgui.text_colored((*BEHIND_COLOUR, 1.0), f"behind: -{viewer.coc_scale_px:.3g} px")
+    if viewer.overlay != "none" and viewer.coc_map() is None:
+        imgui.text_disabled("(the overlay shows once the view holds still)")
+
+
+def _comparison(viewer: PanelHost) -> None:
+    frames = viewer.frames
+    imgui.separator_text("Compare with accum (C)")
+    changed, on = imgui.checkbox("fast | accum", frames.compare)
+    if changed:
+        viewer.set_compare(on)
+    if not frames.compare:
+        return
+    imgui.same_line()
+    changed, heat = imgui.checkbox("heat map (H)", viewer.heat_map)
+    if changed:
+        viewer.heat_map = heat
+    if viewer.heat_map:
+        changed, scale = imgui.slider_float("heat scale", viewer.heat_scale, 0.001, 1.0, "%.3f",
+                                            imgui.SliderFlags_.logarithmic)
+        if changed:
+            viewer.heat_scale = min(max(scale, 0.001), 1.0)
+    if frames.psnr is not None:
+        imgui.text(f"accum {viewer.accum_count} / {viewer.accum_total}: "
+                   f"PSNR {frames.psnr:.2f} dB")
+    if imgui.button("save both (X)"):
+        viewer.save_comparison()
 
 
 def _render_settings(viewer: PanelHost) -> None:
@@ -132,6 +187,18 @@ def _render_settings(viewer: PanelHost) -> None:
     imgui.end_disabled()
 
 
+def _interaction(viewer: PanelHost) -> None:
+    frames = viewer.frames
+    shown = frames.interaction
+    if shown is not None:
+        imgui.text(f"dragging: {shown['width']} x {shown['height']} (level {shown['level']}), "
+                   f"{shown['ms']:.0f} ms")
+    changed, target = imgui.slider_float("drag target (ms)", frames.target_ms, 20.0, 1000.0,
+                                         "%.0f", imgui.SliderFlags_.logarithmic)
+    if changed:
+        frames.target_ms = min(max(target, 20.0), 1000.0)
+
+
 def _camera(viewer: PanelHost) -> None:
     imgui.separator_text("Camera and files")
     if imgui.button("reset camera (R)"):
@@ -148,6 +215,13 @@ def _camera(viewer: PanelHost) -> None:
     imgui.same_line()
     if imgui.button("scene (T)"):
         viewer.save_scene()
+    if imgui.button("add keyframe (K)"):
+        viewer.add_keyframe()
+    imgui.same_line()
+    imgui.begin_disabled(not viewer.keyframes)
+    if imgui.button(f"batch spec of {len(viewer.keyframes)} (B)"):
+        viewer.write_keyframes()
+    imgui.end_disabled()
 
 
 def _statistics(viewer: PanelHost) -> None:
@@ -162,6 +236,7 @@ def _statistics(viewer: PanelHost) -> None:
         else:
             imgui.text(f"render time {stats['frame_ms']:.1f} ms")
         imgui.text(f"frame time {viewer.frame_ms:.1f} ms")
+        _interaction(viewer)
         imgui.text(f"splats drawn {stats['splats']:,} of {stats['surfels']:,} surfels")
         imgui.text(f"max CoC radius {stats['max_coc_px']:.1f} px")
     imgui.text_wrapped(f"GL: {viewer.gl_renderer}")

@@ -3,13 +3,17 @@
 panel draws for any object of that shape, so it never imports the window's code."""
 
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from dofsplat.scene import Scene
+
+if TYPE_CHECKING:
+    from dofsplat.viewer.frames import FrameSource
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,18 @@ class Limits:
         return cls(cam.near, focus_max, home, aperture_max)
 
 
+def scene_focal_length(source: Path | None) -> float | None:
+    """``lens.focal_length`` of the scene TOML, where it gives one."""
+    if source is None or source.suffix.lower() != ".toml":
+        return None
+    try:
+        value = tomllib.loads(Path(source).read_text(encoding="utf-8")).get("lens", {})
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    value = value.get("focal_length") if isinstance(value, dict) else None
+    return float(value) if isinstance(value, int | float) and value > 0 else None
+
+
 class PanelHost(Protocol):
     """The viewer as the panel sees it (:class:`dofsplat.viewer.app.Viewer` is one)."""
 
@@ -49,6 +65,14 @@ class PanelHost(Protocol):
     frame_ms: float
     message: str
     vsync: bool
+    #: What is rendered (its ``compare``, ``psnr``, ``interaction`` and ``target_ms``).
+    frames: "FrameSource"
+    overlay: str
+    coc_scale_px: float
+    peaking_px: float  # the sharpness threshold of focus peaking and the depth of field
+    heat_map: bool
+    heat_scale: float
+    keyframes: list[Scene]
 
     @property
     def accumulating(self) -> bool: ...
@@ -63,6 +87,20 @@ class PanelHost(Protocol):
     def gl_renderer(self) -> str: ...
 
     def apply(self, **changes) -> None: ...
+
+    def depth_of_field(self) -> tuple[float, float]: ...
+
+    def coc_map(self) -> np.ndarray | None: ...
+
+    def set_overlay(self, name: str) -> None: ...
+
+    def set_compare(self, on: bool) -> None: ...
+
+    def save_comparison(self, prefix: str | Path | None = None) -> tuple[Path, Path] | None: ...
+
+    def add_keyframe(self) -> int: ...
+
+    def write_keyframes(self, path: str | Path | None = None) -> Path | None: ...
 
     def reset_camera(self) -> None: ...
 

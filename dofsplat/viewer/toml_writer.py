@@ -1,13 +1,15 @@
 """Writing scenes back as TOML: the viewer's current camera, lens and render settings, with the
 lights and models of the scene it was opened from.
 
-``dumps`` is a small TOML writer for what the scene schema holds (tables and arrays of tables of
-booleans, integers, floats, strings and lists of numbers); floats are written with ``repr`` so
-they load back bit for bit, and an infinite focus distance as TOML's ``inf``.
+``dumps`` is a small TOML writer for what the scene schema and batch specs hold (tables, nested
+tables and arrays of tables of booleans, integers, floats, strings, lists and inline tables);
+floats are written with ``repr`` so they load back bit for bit, and an infinite focus distance as
+TOML's ``inf``.
 """
 
 import math
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -55,32 +57,37 @@ def _value(value: Any) -> str:
         return _string(value)
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table (a batch spec's camera keys)
+        return "{ " + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + " }"
     raise TypeError(f"cannot write {type(value).__name__} as a TOML scene value")
 
 
-def _table_body(table: dict) -> list[str]:
-    lines = []
+def _table(path: list[str], table: dict, array_item: bool = False) -> list[str]:
+    """The key/value lines of ``table`` under its header (``[a.b]``, or ``[[a.b]]`` for an
+    item of an array of tables; none at the top), then its sub-tables and arrays of tables."""
+    dotted = ".".join(_key(p) for p in path)
+    values = [f"{_key(name)} = {_value(value)}" for name, value in table.items()
+              if not isinstance(value, dict) and not _is_table_array(value)]
+    # A table of sub-tables only needs no header of its own (TOML defines it implicitly).
+    needs_header = path and (array_item or values or len(values) == len(table))
+    lines = [f"[[{dotted}]]" if array_item else f"[{dotted}]"] if needs_header else []
+    lines += values
     for name, value in table.items():
         if isinstance(value, dict):
-            raise TypeError(f"nested table '{name}' is not part of the scene schema")
-        lines.append(f"{_key(name)} = {_value(value)}")
+            lines += ["", *_table([*path, name], value)]
+        elif _is_table_array(value):
+            for item in value:
+                lines += ["", *_table([*path, name], item, array_item=True)]
     return lines
 
 
 def dumps(document: dict, header: str = "") -> str:
-    """``document`` (top-level keys: tables as dicts, arrays of tables as lists of dicts) as
-    TOML text; ``header`` lines become leading comments."""
+    """``document`` (tables as dicts, arrays of tables as lists of dicts, at any depth) as TOML
+    text; ``header`` lines become leading comments."""
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
-    scalars = {k: v for k, v in document.items()
-               if not isinstance(v, dict) and not _is_table_array(v)}
-    lines += _table_body(scalars)
-    for name, value in document.items():
-        if isinstance(value, dict):
-            lines += ["", f"[{_key(name)}]", *_table_body(value)]
-        elif _is_table_array(value):
-            for table in value:
-                lines += ["", f"[[{_key(name)}]]", *_table_body(table)]
-    return "\n".join(lines).lstrip("\n") + "\n"
+    lines += _table([], document)
+    text = "\n".join(lines).lstrip("\n")
+    return re.sub(r"\n{3,}", "\n\n", text) + "\n"  # one blank line where a header was left out
 
 
 def _is_table_array(value: Any) -> bool:
@@ -128,11 +135,16 @@ def _rebased_models(models: list[dict], source_dir: Path, out_dir: Path) -> list
 def scene_document(scene: Scene, source: Path, out_path: Path) -> dict:
     """The TOML document of ``scene`` to be written at ``out_path``: camera, lens and render
     settings from ``scene`` (the viewer's current state), lights from ``scene`` and the
-    [[model]] tables of the ``source`` TOML, whose model files stay where they are."""
-    try:
-        data = tomllib.loads(Path(source).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise DofsplatError(f"{source}: cannot read the scene to copy its models: {err}") from None
+    [[model]] tables of the ``source`` TOML (or ``source`` itself, a model file opened on its
+    own), whose model files stay where they are."""
+    if Path(source).suffix.lower() != ".toml":  # a model file opened on its own
+        data = {"model": [{"file": Path(source).name}]}
+    else:
+        try:
+            data = tomllib.loads(Path(source).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+            raise DofsplatError(f"{source}: cannot read the scene to copy its models: "
+                                f"{err}") from None
     lens = scene.lens
     document: dict[str, Any] = {
         "camera": _section(scene.camera, "camera"),

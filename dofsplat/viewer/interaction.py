@@ -1,0 +1,105 @@
+"""Interaction frames: while the user drags, the viewer renders a cheaper image, scaled up, so
+that a frame stays under a target time; when input stops it renders the full image.
+
+A software rasteriser (llvmpipe) is bound by the splats' fragments as much as by the pixel
+count, so resolution alone does not reach the target: the ladder of :data:`LEVELS` also raises
+the level-of-detail footprint (coarser nodes: fewer, larger splats; the blur looks the same)
+and peels fewer layers (the background behind a blurred edge is what goes first). The choice of
+level is :func:`choose_level`, a pure function of the times measured so far.
+"""
+
+import dataclasses
+import statistics
+from collections import deque
+from dataclasses import dataclass
+
+from dofsplat.scene import Scene
+from dofsplat.scene.overrides import apply_overrides
+
+#: Default interaction-frame target, milliseconds (the panel's slider changes it).
+DEFAULT_TARGET_MS = 100.0
+#: Input that stopped this long ago (seconds) has stopped: the full image is rendered.
+SETTLE_S = 0.1
+#: Measured times kept per level (their median is the level's time).
+TIMES_KEPT = 5
+
+
+@dataclass(frozen=True)
+class Level:
+    """One rung of the interaction ladder: image ``scale`` of the full size, ``layers`` (None:
+    the scene's own setting), the LOD footprint (px, None: the scene's), and the level's cost
+    as a fraction of the full image's, as measured on llvmpipe on the default scene (only used
+    to guess the time of a level not measured yet)."""
+
+    scale: float
+    layers: int | None
+    lod_footprint_px: float | None
+    nominal_cost: float
+
+
+#: Finest first; level 0 is the full image.
+LEVELS = (
+    Level(1.0, None, None, 1.0),
+    Level(0.5, None, 2.0, 0.26),
+    Level(0.5, 1, 4.0, 0.065),
+    Level(0.35, None, 4.0, 0.04),
+    Level(0.35, 2, 4.0, 0.03),
+    Level(0.25, None, 4.0, 0.021),
+    Level(0.25, 2, 4.0, 0.008),
+    Level(0.25, 1, 8.0, 0.004),
+)
+
+
+def choose_level(times_ms: list[float | None], target_ms: float,
+                 levels: tuple[Level, ...] = LEVELS) -> int:
+    """The finest interaction level (index > 0 into ``levels``) whose time fits ``target_ms``.
+
+    ``times_ms[i]`` is level i's measured time (None: not measured yet). An unmeasured level's
+    time is guessed from the nearest measured one by the ratio of their nominal costs (the full
+    image, level 0, is measured before any drag); with nothing measured the finest interaction
+    level is tried. Where none fits, the coarsest."""
+    measured = [i for i, t in enumerate(times_ms) if t is not None]
+    for i in range(1, len(levels)):
+        if times_ms[i] is not None:
+            estimate = times_ms[i]
+        elif measured:
+            k = min(measured, key=lambda m: abs(m - i))
+            estimate = times_ms[k] * levels[i].nominal_cost / levels[k].nominal_cost
+        else:
+            return 1
+        if estimate <= target_ms:
+            return i
+    return len(levels) - 1
+
+
+def level_scene(scene: Scene, level: Level) -> Scene:
+    """``scene`` as an interaction frame at ``level`` renders it: the camera's size scaled
+    (at least 1 px), the level's layers and LOD footprint, and method "splat" in place of
+    "accum" (the fast image of the same lens; "postfilter" stays: it is cheap already)."""
+    cam = scene.camera
+    width = max(1, round(cam.width * level.scale))
+    height = max(1, round(cam.height * level.scale))
+    changes: dict[str, object] = {"width": width, "height": height}
+    if level.lod_footprint_px is not None:
+        changes["lod_footprint_px"] = max(level.lod_footprint_px, scene.render.lod_footprint_px)
+    if scene.render.method == "accum":
+        changes["method"] = "splat"
+    scaled = apply_overrides(scene, **changes)
+    if level.layers is not None and (scene.render.layers is None
+                                     or level.layers < scene.render.layers):
+        scaled = dataclasses.replace(scaled, render=dataclasses.replace(scaled.render,
+                                                                        layers=level.layers))
+    return scaled
+
+
+class LevelTimes:
+    """The recent measured times of each level (median of the last :data:`TIMES_KEPT`)."""
+
+    def __init__(self, count: int = len(LEVELS)) -> None:
+        self._times = [deque(maxlen=TIMES_KEPT) for _ in range(count)]
+
+    def add(self, level: int, ms: float) -> None:
+        self._times[level].append(ms)
+
+    def medians(self) -> list[float | None]:
+        return [statistics.median(t) if t else None for t in self._times]
