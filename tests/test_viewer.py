@@ -510,3 +510,199 @@ def test_f_number_view_of_the_aperture():
     assert focal_length(40.0, 0.05) == 0.05
     assert f_number(aperture_radius(2.8, f), f) == pytest.approx(2.8)
     assert math.isinf(f_number(0.0, f))
+
+
+# --- issue 16: interaction frames, focus overlays, comparison, keyframes, drop to open --------
+
+
+def _upscaled(small: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Nearest-texel upscale to (W, H), as the display draws an interaction frame."""
+    rows = np.arange(size[1]) * small.shape[0] // size[1]
+    cols = np.arange(size[0]) * small.shape[1] // size[0]
+    return small[rows][:, cols]
+
+
+def _srgb8(linear: np.ndarray) -> np.ndarray:
+    return np.round(linear_to_srgb(np.asarray(linear)[..., :3]) * 255)
+
+
+def test_drag_shows_reduced_frames_then_the_full_image(home):
+    centre = _window_point(home, W // 2, H // 2)
+    home.call("on_cursor_pos", None, *centre)
+    home.call("on_mouse_button", None, LEFT, PRESS, 0)
+    for i in range(5):
+        home.call("on_cursor_pos", None, centre[0] + 6 * (i + 1), centre[1])
+        pixels = home.frame()
+        shown = home.get("frames.interaction")
+        assert shown is not None and shown["width"] < W and shown["height"] < H
+        small = home.get("frames.shown")
+        assert small.shape[:2] == (shown["height"], shown["width"])
+        # The window shows the reduced frame scaled up to the image's size.
+        expected = _srgb8(_upscaled(small, (W, H)))
+        assert np.abs(home.image_part(pixels).astype(np.float64) - expected).max() <= 1.0
+    home.call("on_mouse_button", None, LEFT, RELEASE, 0)  # the drag ends: the full image
+    pixels = home.frame()
+    assert home.get("frames.interaction") is None
+    assert (home.get("stats")["width"], home.get("stats")["height"]) == (W, H)
+    expected = _srgb8(home.get("image"))
+    assert np.abs(home.image_part(pixels).astype(np.float64) - expected).max() <= 1.0
+
+
+def test_input_between_frames_is_coalesced_into_one_render(home):
+    centre = _window_point(home, W // 2, H // 2)
+    home.call("on_cursor_pos", None, *centre)
+    home.call("on_mouse_button", None, LEFT, PRESS, 0)
+    home.call("on_cursor_pos", None, centre[0] + 5, centre[1])
+    home.frame()
+    renders = home.get("frames.renders")
+    for i in range(30):  # a burst of events while the frame before was rendering
+        home.call("on_cursor_pos", None, centre[0] + 5 + i, centre[1] + 0.5 * i)
+    camera = home.call("camera")
+    home.frame()
+    assert home.get("frames.renders") == renders + 1  # one frame for the 30 events
+    home.frame()  # the frame shown is already the last event's view: nothing to render
+    assert home.get("frames.renders") == renders + 1
+    assert home.call("camera") == camera
+    home.call("on_mouse_button", None, LEFT, RELEASE, 0)
+    home.frame()
+    assert home.get("frames.renders") == renders + 2  # the full image
+
+
+def test_overlays_match_the_numpy_coc(home):
+    from dofsplat.scene.camera import coc_radius_px
+    from dofsplat.viewer import overlays
+
+    home.call("apply", focus_distance=NEAR)
+    home.call("set_overlay", "coc")
+    pixels = home.image_part(home.frame())
+    depth, coc = home.call("depth_map"), home.call("coc_map")
+    camera, lens = home.call("camera"), home.get("scene.lens")
+    # The NumPy CoC of the same pixels: the thin lens at their depths, signed by the side.
+    numpy_coc = np.where(depth < NEAR, 1.0, -1.0) * coc_radius_px(depth, camera, lens)
+    covered = ~np.isnan(depth)
+    assert covered.mean() > 0.95
+    assert np.allclose(coc[covered], numpy_coc[covered], rtol=1e-9, atol=1e-9)
+    # ... and at the depths the scene puts the card and the wall at.
+    card, wall = coc[20:H - 20, 20:W // 2 - 30], coc[20:H - 20, W // 2 + 30:W - 20]
+    assert np.abs(card).max() < 0.05
+    wall_coc = camera.eta * lens.aperture_radius * (1 / FAR - 1 / NEAR)
+    assert np.allclose(wall, wall_coc, rtol=2e-3)
+    scale = home.get("coc_scale_px")
+    expected = _srgb8(overlays.coc_colours(numpy_coc, scale))
+    assert np.abs(pixels.astype(np.float64) - expected).max() <= 1.0
+    # Focus peaking: the card (CoC under 1 px) tinted and outlined, the wall untouched.
+    home.call("set_overlay", "peaking")
+    pixels = home.image_part(home.frame())
+    sharp = overlays.in_focus(numpy_coc, home.get("peaking_px"))
+    assert sharp[20:H - 20, 20:W // 2 - 30].all() and not sharp[:, W // 2 + 30:].any()
+    expected = _srgb8(overlays.peaking(home.get("image"), numpy_coc, home.get("peaking_px")))
+    assert np.abs(pixels.astype(np.float64) - expected).max() <= 1.0
+    outline = pixels[overlays.outline(sharp)]
+    assert (outline == np.round(linear_to_srgb(overlays.PEAKING_COLOUR) * 255)).all()
+    home.call("set_overlay", "none")
+    home.frame()
+
+
+def test_depth_of_field_readout_is_the_thin_lens_formula(home):
+    home.call("apply", focus_distance=2.0)
+    near, far = home.call("depth_of_field")
+    camera, lens, c = home.call("camera"), home.get("scene.lens"), home.get("peaking_px")
+    hyperfocal = camera.eta * lens.aperture_radius / c  # where the CoC of infinity is c px
+    p = lens.focus_distance
+    assert near == pytest.approx(p * hyperfocal / (hyperfocal + p), rel=1e-12)
+    assert far == pytest.approx(p * hyperfocal / (hyperfocal - p), rel=1e-12)
+
+
+def test_comparison_psnr_is_that_of_the_two_saved_images(home, tmp_path):
+    from dofsplat.bench.metrics import psnr
+    from dofsplat.viewer import overlays
+
+    samples = 4
+    home.call("apply", samples=samples, focus_distance=NEAR)
+    home.call("set_compare", True)
+    for _ in range(samples + 2):
+        pixels = home.image_part(home.frame())
+    assert home.get("accum_count") == samples
+    fast_path, truth_path = home.call("save_comparison", tmp_path / "cmp")
+    fast, truth = read_image(fast_path), read_image(truth_path)
+    assert home.get("frames.psnr") == pytest.approx(psnr(fast, truth), abs=1e-9)
+    assert np.abs(truth - home.helper("reference_accum", samples)).max() < 1e-5
+    assert 15.0 < home.get("frames.psnr") < 60.0  # the fast image differs, but not much
+    split = overlays.split(fast[..., :3], truth[..., :3], W // 2)
+    assert np.abs(pixels.astype(np.float64) - _srgb8(split)).max() <= 1.0
+    home.key(72)  # H: the heat map
+    pixels = home.image_part(home.frame())
+    heat = overlays.heat_colours(overlays.difference(fast, truth), home.get("heat_scale"))
+    assert np.abs(pixels.astype(np.float64) - _srgb8(heat)).max() <= 1.0
+    home.key(72)
+    home.call("set_compare", False)
+    home.frame()
+
+
+def test_keyframes_as_a_batch_spec_render_the_views_shown_and_load_back(home, scene_path,
+                                                                        tmp_path):
+    from dofsplat.batch.spec import load_spec
+
+    home.call("apply", focus_distance=NEAR)
+    home.frame()
+    home.key(75)  # K
+    home.drag(_window_point(home, W // 2, H // 2), _window_point(home, W // 2 + 30, H // 2 + 8))
+    home.call("apply", focus_distance=FAR, aperture_radius=0.04)
+    home.frame()
+    home.key(75)
+    views = [home.get("keyframes")[i] for i in range(2)]
+    images = home.get("keyframe_images")
+    between = 3
+    spec_path = home.call("write_keyframes", tmp_path / "shots.toml", frames_between=between)
+    spec = load_spec(spec_path)
+    assert spec.frames == between + 1 and spec.scene_path == tmp_path / "shots-scene.toml"
+    result = _dofsplat("batch", str(spec_path), "-o", str(tmp_path / "out" / "f_##.exr"),
+                       "--quiet", timeout=300)
+    assert result.returncode == 0, result.stderr
+    for k, frame in enumerate((0, between)):
+        rendered = read_image(tmp_path / "out" / f"f_{frame:02d}.exr")
+        assert np.abs(rendered - images[k]).max() <= 1e-5, k
+    # The frames between are a focus pull: neither keyframe's image.
+    middle = read_image(tmp_path / "out" / "f_01.exr")
+    assert min(np.abs(middle - images[0]).max(), np.abs(middle - images[1]).max()) > 1e-3
+    # Loaded back (dropped on the window), the spec shows its first keyframe.
+    home.call("on_drop", None, [str(spec_path)])
+    home.frame()
+    assert home.call("camera") == views[0].camera
+    assert home.get("scene.lens") == views[0].lens
+    assert len(home.get("keyframes")) == 2 and "keyframe 1 of 2" in home.get("message")
+    assert np.abs(home.get("image") - images[0]).max() <= 1e-5
+    home.call("on_drop", None, [str(scene_path)])  # back to the test scene
+    home.frame()
+
+
+def test_dropped_files_open_or_leave_a_one_line_message(home, scene_path, tmp_path):
+    from dofsplat.surfels.ply import write_surfel_ply
+    from dofsplat.surfels.shapes import make_shape
+
+    camera = home.call("camera")
+    broken = tmp_path / "broken.ply"
+    broken.write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                       b"end_header\n1\n")
+    for bad in (broken, tmp_path / "missing.obj", scene_path.with_suffix(".xyz")):
+        if bad.suffix == ".xyz":
+            bad.write_text("1 2 3\n")
+        home.call("on_drop", None, [str(bad)])
+        message = home.get("message")
+        assert bad.name in message and "\n" not in message, message
+        pixels = home.frame()  # still running, on the same scene and view
+        assert pixels.shape == (H, W + PANEL_WIDTH, 3)
+        assert home.call("camera") == camera
+    # A surfel PLY opens with a camera framed on it and the focus at its centre.
+    ball = tmp_path / "ball.ply"
+    write_surfel_ply(ball, make_shape("sphere", radius=0.3, spacing=0.02))
+    home.call("on_drop", None, [str(ball)])
+    home.frame()
+    framed = home.call("camera")
+    assert framed.look_at == pytest.approx((0.0, 0.0, 0.0), abs=0.02)
+    assert home.get("scene.lens.focus_distance") == pytest.approx(
+        np.linalg.norm(framed.position), rel=0.02)
+    assert home.get("stats")["splats"] > 1000
+    home.call("on_drop", None, [str(scene_path)])
+    home.frame()
+    assert home.call("camera") == camera

@@ -12,7 +12,7 @@ import numpy as np
 from dofsplat.errors import DofsplatError
 from dofsplat.image_io import check_output_path, write_image
 from dofsplat.scene import Scene
-from dofsplat.viewer.keyframes import differing_settings, write_spec
+from dofsplat.viewer.keyframes import FRAMES_BETWEEN, differing_settings, write_spec
 from dofsplat.viewer.opening import open_file
 from dofsplat.viewer.overlays import OVERLAYS
 
@@ -128,8 +128,10 @@ class Actions:
             f"; a spec fixes {', '.join(differing)} as keyframe 1 has them" if differing else "")
         return len(self.keyframes)
 
-    def write_keyframes(self, path: str | Path | None = None) -> Path | None:
-        """Write the keyframes as a ``dofsplat batch`` spec with its scene file beside it."""
+    def write_keyframes(self, path: str | Path | None = None, *,
+                        frames_between: int = FRAMES_BETWEEN) -> Path | None:
+        """Write the keyframes as a ``dofsplat batch`` spec with its scene file beside it,
+        ``frames_between`` frames from one keyframe to the next."""
         if not self.keyframes:
             self.message = "no keyframes yet: K adds the current view"
             return None
@@ -138,7 +140,7 @@ class Actions:
             return None
         path = Path(path) if path is not None else self._next_path("-shots.toml")
         try:
-            spec, scene = write_spec(path, self.keyframes, self.source)
+            spec, scene = write_spec(path, self.keyframes, self.source, frames_between)
         except DofsplatError as err:
             self.message = str(err)
             return None

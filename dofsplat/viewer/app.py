@@ -197,9 +197,14 @@ class Viewer(InputHandlers, Actions):
         scene = self.view_scene()
         return depth_of_field(scene.camera, scene.lens, self.peaking_px)
 
+    def depth_map(self) -> np.ndarray | None:
+        """The view depth of each pixel of the current view (NaN: no surface), or None until
+        it has been rendered (it is once the view holds still with an overlay on, or on a
+        click to focus)."""
+        return self.depths.cached(self.view_scene())
+
     def coc_map(self) -> np.ndarray | None:
-        """The signed CoC (px) of each pixel of the current view, or None until its depth map
-        has been rendered (it is, once the view holds still with an overlay on)."""
+        """The signed CoC (px) of each pixel of the current view (see ``depth_map``)."""
         scene = self.view_scene()
         depth = self.depths.cached(scene)
         return None if depth is None else signed_coc_px(depth, scene.camera, scene.lens)

@@ -55,15 +55,16 @@ def choose_level(times_ms: list[float | None], target_ms: float,
     """The finest interaction level (index > 0 into ``levels``) whose time fits ``target_ms``.
 
     ``times_ms[i]`` is level i's measured time (None: not measured yet). An unmeasured level's
-    time is guessed from the nearest measured one by the ratio of their nominal costs (the full
-    image, level 0, is measured before any drag); with nothing measured the finest interaction
-    level is tried. Where none fits, the coarsest."""
+    time is guessed from the nearest measured one (of two as near, the coarser: an interaction
+    frame's time says more about another's than the full image's does) by the ratio of their
+    nominal costs (the full image, level 0, is measured before any drag); with nothing
+    measured the finest interaction level is tried. Where none fits, the coarsest."""
     measured = [i for i, t in enumerate(times_ms) if t is not None]
     for i in range(1, len(levels)):
         if times_ms[i] is not None:
             estimate = times_ms[i]
         elif measured:
-            k = min(measured, key=lambda m: abs(m - i))
+            k = min(measured, key=lambda m: (abs(m - i), -m))  # a tie: the coarser one
             estimate = times_ms[k] * levels[i].nominal_cost / levels[k].nominal_cost
         else:
             return 1
