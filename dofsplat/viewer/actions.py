@@ -46,10 +46,10 @@ class Actions:
         return Path(f"{self.save_prefix}-{n:03d}{suffix}")
 
     def full_image(self) -> np.ndarray | None:
-        """The full image of the current view (rendered now where an interaction frame is
-        shown); for ``accum`` the average of the lens samples so far."""
-        if not self.frames.shown_is_full:
-            self.frames.update(self.view_scene(), moving=False)
+        """The full image of the current view (rendered now where the window shows an
+        interaction frame or an earlier view); for ``accum`` the average of the lens samples
+        so far."""
+        self.frames.update(self.view_scene(), moving=False)
         return self.frames.image
 
     def save_image(self, path: str | Path | None = None, *, exr: bool = False) -> Path | None:

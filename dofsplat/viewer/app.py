@@ -30,7 +30,8 @@ from dofsplat.viewer.actions import Actions
 from dofsplat.viewer.controls import OrbitCamera
 from dofsplat.viewer.depth import DepthCache, depth_near
 from dofsplat.viewer.display import ImageDisplay, read_window
-from dofsplat.viewer.focus import depth_of_field, signed_coc_px
+from dofsplat.viewer.focus import depth_of_field as thin_lens_depth_of_field
+from dofsplat.viewer.focus import signed_coc_px
 from dofsplat.viewer.frames import FrameSource
 from dofsplat.viewer.input import FLY_KEYS, MAX_FLY_STEP_S, InputHandlers
 from dofsplat.viewer.interaction import SETTLE_S
@@ -195,7 +196,7 @@ class Viewer(InputHandlers, Actions):
     def depth_of_field(self) -> tuple[float, float]:
         """Near and far limits of acceptable sharpness for the peaking threshold (px)."""
         scene = self.view_scene()
-        return depth_of_field(scene.camera, scene.lens, self.peaking_px)
+        return thin_lens_depth_of_field(scene.camera, scene.lens, self.peaking_px)
 
     def depth_map(self) -> np.ndarray | None:
         """The view depth of each pixel of the current view (NaN: no surface), or None until
@@ -214,12 +215,13 @@ class Viewer(InputHandlers, Actions):
         start = time.perf_counter()
         moving = self.moving
         overhead = max(self.frame_ms - self._render_ms, 0.0)
-        new = self.frames.update(scene, moving, overhead)
+        self.frames.update(scene, moving, overhead)
         if self.overlay != "none" and not moving and self.frames.shown_is_full:
             self.depths.get(self.renderer, scene)  # once per view: the overlays' depth map
-        key = (self.overlay, self.coc_scale_px, self.peaking_px, self.heat_map,
+        # Anything rendered since the last upload counts, a save's render between frames too.
+        key = (self.frames.renders, self.overlay, self.coc_scale_px, self.peaking_px, self.heat_map,
                self.heat_scale, scene.lens, self.depths.cached(scene) is not None)
-        if new or key != self._display_key:
+        if key != self._display_key:
             self._display_key = key
             self.display.upload(self.composed(scene))
         self._render_ms = 1e3 * (time.perf_counter() - start)

@@ -119,32 +119,31 @@ class FrameSource:
         """Whether ``update`` would render anything."""
         key = (view_key(scene), self.compare)
         if moving and self.shown is not None:
-            return self._shown_key != (key, "interaction")
+            return self._shown_key not in (key, (key, "interaction"))
         acc = self.accumulation
         return key != self._full_key or (acc is not None and not acc.done)
 
-    def update(self, scene: Scene, moving: bool, overhead_ms: float = 0.0) -> bool:
-        """Render what the frame needs (at most one image); whether ``shown`` is new.
+    def update(self, scene: Scene, moving: bool, overhead_ms: float = 0.0) -> None:
+        """Render what the frame needs (at most one image; ``renders`` counts them).
         ``moving``: the user is dragging (an interaction frame, unless there is no image yet);
         ``overhead_ms``: the frame's time besides rendering, taken off the target."""
         key = (view_key(scene), self.compare)
         if moving and self.shown is not None:
-            if self._shown_key == (key, "interaction"):
-                return False
+            if self._shown_key in (key, (key, "interaction")):
+                return  # this view is shown already: no lens samples while input goes on
             self._interaction_frame(scene, overhead_ms)
             self._shown_key = (key, "interaction")
             self._full_key = None  # the full image is rendered again when input stops
-            return True
+            return
         if key != self._full_key:
             self._full_key = self._shown_key = key
             self.interaction = None
             self._full_image(scene)
-            return True
+            return
         acc = self.accumulation
         if acc is None or acc.done:
-            return False
+            return
         self._next_lens_sample(scene)
-        return True
 
     # --- the three kinds of work ---------------------------------------------------------------
     def _interaction_frame(self, scene: Scene, overhead_ms: float) -> None:

@@ -18,8 +18,10 @@ from dofsplat.scene.overrides import apply_overrides
 
 #: Default interaction-frame target, milliseconds (the panel's slider changes it).
 DEFAULT_TARGET_MS = 100.0
-#: Input that stopped this long ago (seconds) has stopped: the full image is rendered.
-SETTLE_S = 0.1
+#: Input that came this long ago (seconds) has stopped: the full image is rendered. A gesture
+#: that ends by itself (a button, key or slider let go) ends at once; this is for the wheel and
+#: for a drag held still (long enough to span the gaps between a wheel's notches).
+SETTLE_S = 0.25
 #: Measured times kept per level (their median is the level's time).
 TIMES_KEPT = 5
 
