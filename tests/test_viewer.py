@@ -613,6 +613,10 @@ def test_depth_of_field_readout_is_the_thin_lens_formula(home):
     assert far == pytest.approx(p * hyperfocal / (hyperfocal - p), rel=1e-12)
 
 
+#: Rows at the top of the image under the comparison's labels.
+LABEL_ROWS = 24
+
+
 def test_comparison_psnr_is_that_of_the_two_saved_images(home, tmp_path):
     from dofsplat.bench.metrics import psnr
     from dofsplat.viewer import overlays
@@ -628,12 +632,14 @@ def test_comparison_psnr_is_that_of_the_two_saved_images(home, tmp_path):
     assert home.get("frames.psnr") == pytest.approx(psnr(fast, truth), abs=1e-9)
     assert np.abs(truth - home.helper("reference_accum", samples)).max() < 1e-5
     assert 15.0 < home.get("frames.psnr") < 60.0  # the fast image differs, but not much
+    # Below the labels (text over the top rows), the split screen and then the heat map.
     split = overlays.split(fast[..., :3], truth[..., :3], W // 2)
-    assert np.abs(pixels.astype(np.float64) - _srgb8(split)).max() <= 1.0
+    assert np.abs(pixels[LABEL_ROWS:].astype(np.float64) - _srgb8(split)[LABEL_ROWS:]).max() <= 1
+    assert (pixels[:LABEL_ROWS].min(axis=2) > 200).sum() > 30  # the labels' light text
     home.key(72)  # H: the heat map
     pixels = home.image_part(home.frame())
     heat = overlays.heat_colours(overlays.difference(fast, truth), home.get("heat_scale"))
-    assert np.abs(pixels.astype(np.float64) - _srgb8(heat)).max() <= 1.0
+    assert np.abs(pixels[LABEL_ROWS:].astype(np.float64) - _srgb8(heat)[LABEL_ROWS:]).max() <= 1
     home.key(72)
     home.call("set_compare", False)
     home.frame()

@@ -147,7 +147,8 @@ def test_heat_map_ramp_and_split():
     assert heat[0] == pytest.approx(overlays.HEAT_RAMP[0])
     assert heat[1] == pytest.approx(overlays.HEAT_RAMP[-1]) == heat[2]
     left, right = np.zeros((2, 4, 3)), np.ones((2, 4, 3))
-    assert overlays.split(left, right, 1)[:, :, 0].tolist() == [[0, 1, 1, 1]] * 2
+    halves = overlays.split(left, right * 0.5, 2)[:, :, 0]
+    assert halves.tolist() == [[0.0, 0.0, overlays.SPLIT_LINE_COLOUR[0], 0.5]] * 2
 
 
 # --- keyframes as a batch spec -----------------------------------------------------------------

@@ -6,9 +6,9 @@ handlers, in a real window, timing every frame, then the time until the full ima
 
 ``orbit``: a left-button drag across the image (``on_cursor_pos`` / ``on_mouse_button``), one
 cursor event a frame. ``focus``: a focus pull as the panel's slider makes it (``touch`` and
-``apply(focus_distance=...)`` each frame). Prints the median and the spread of the interaction
-frames (whole frames: events, render, panel, swap), the levels chosen, and the seconds from the
-last event to the full-resolution image on screen.
+``apply(focus_distance=...)`` each frame, then ``release``). Prints the median and the spread
+of the interaction frames (whole frames: events, render, panel, swap), the levels chosen, and
+the seconds from the last event to the full-resolution image on screen.
 """
 
 import argparse
@@ -49,6 +49,8 @@ def _drag(viewer, events: int, kind: str) -> list[dict]:
                        "size": None if shown is None else [shown["width"], shown["height"]]})
     if kind == "orbit":
         viewer.on_mouse_button(None, GLFW_LEFT, GLFW_RELEASE, 0)
+    else:
+        viewer.release()  # the slider let go, as the panel reports it
     return frames
 
 

@@ -43,7 +43,7 @@ CLEAR_COLOR = (0.1, 0.1, 0.11)
 #: Defaults of the focus overlays and the heat map (the panel's sliders change them).
 DEFAULT_COC_SCALE_PX = 16.0
 DEFAULT_PEAKING_PX = 1.0
-DEFAULT_HEAT_SCALE = 0.05
+DEFAULT_HEAT_SCALE = 0.1
 
 
 class Viewer(InputHandlers, Actions):
@@ -287,6 +287,8 @@ class Viewer(InputHandlers, Actions):
         imgui.new_frame()
         if self.show_panel:
             self._panel.draw_panel(self, glfw.get_window_size(self.window)[1])
+        sx = self._scale()[0]
+        self._panel.draw_image_labels(self, self.panel_width_px / sx, self.image_size[0] / sx)
         if imgui.is_any_item_active():  # a slider held: the panel is being dragged
             self.touch()
             self._panel_held = True

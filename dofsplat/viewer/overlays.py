@@ -15,6 +15,8 @@ EMPTY_COLOUR = np.array([0.18, 0.18, 0.18])
 #: Focus peaking: the outline's colour, and how much the sharp region is tinted with it.
 PEAKING_COLOUR = np.array([0.1, 1.0, 0.1])
 PEAKING_TINT = 0.25
+#: The line between the split screen's halves.
+SPLIT_LINE_COLOUR = np.array([1.0, 1.0, 1.0])
 #: Heat map ramp (linear RGB) from no difference to ``heat_scale`` and above.
 HEAT_RAMP = np.array([[0.0, 0.0, 0.0], [0.6, 0.0, 0.05], [1.0, 0.45, 0.0], [1.0, 1.0, 0.6]])
 
@@ -72,9 +74,10 @@ def heat_colours(diff: np.ndarray, heat_scale: float) -> np.ndarray:
 
 
 def split(left: np.ndarray, right: np.ndarray, column: int) -> np.ndarray:
-    """``left`` up to ``column`` and ``right`` from it on (both (H, W, C))."""
+    """``left`` (H, W, 3) up to ``column``, ``right`` after it, and a line between them."""
     out = np.array(right, np.float64)
     out[:, :column] = left[:, :column]
+    out[:, column] = SPLIT_LINE_COLOUR
     return out
 
 

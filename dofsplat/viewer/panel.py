@@ -32,6 +32,8 @@ HELP = (
     "compared images, K add keyframe, B write keyframes as a batch spec, P save PNG (shift: "
     "EXR), T save scene TOML, V vsync, F1 or Tab panel, Esc quit."
 )
+#: Margin of the comparison's labels over the image, window coordinates.
+LABEL_PAD = 4.0
 #: The overlays' names in the panel, by OVERLAYS' order.
 OVERLAY_LABELS = ("none", "CoC map", "focus peaking")
 
@@ -72,6 +74,29 @@ def draw_panel(viewer: PanelHost, height: float) -> None:
         imgui.text_disabled(HELP)
         imgui.pop_text_wrap_pos()
     imgui.end()
+
+
+def draw_image_labels(viewer: PanelHost, left: float, width: float) -> None:
+    """The comparison's labels over the image (from x = ``left``, ``width`` wide, window
+    coordinates): what each half is, or what the heat map shows, and the running PSNR."""
+    frames = viewer.frames
+    if not frames.compare or frames.psnr is None:
+        return
+    samples = f"accum {viewer.accum_count}/{viewer.accum_total}"
+    if viewer.heat_map:
+        labels = [(left, f"|fast - {samples}|, 0 to {viewer.heat_scale:.3g}: "
+                         f"PSNR {frames.psnr:.2f} dB")]
+    else:
+        labels = [(left, f"fast ({frames.stats.get('method', '')})"),
+                  (left + width / 2, f"{samples}: PSNR {frames.psnr:.2f} dB")]
+    draw = imgui.get_foreground_draw_list()
+    for x, text in labels:
+        w, h = imgui.calc_text_size(text)
+        draw.add_rect_filled(imgui.ImVec2(x, 0.0), imgui.ImVec2(x + w + 2 * LABEL_PAD,
+                                                                h + 2 * LABEL_PAD),
+                             imgui.get_color_u32(imgui.ImVec4(0.0, 0.0, 0.0, 0.6)))
+        draw.add_text(imgui.ImVec2(x + LABEL_PAD, LABEL_PAD),
+                      imgui.get_color_u32(imgui.ImVec4(1.0, 1.0, 1.0, 1.0)), text)
 
 
 def _lens(viewer: PanelHost) -> None:
@@ -230,7 +255,7 @@ def _statistics(viewer: PanelHost) -> None:
     if stats:
         w, h = stats["width"], stats["height"]
         imgui.text(f"{w} x {h}, {stats['method']}, {stats['layers']} layer(s)")
-        if viewer.accumulating:
+        if viewer.accumulating and not viewer.frames.compare:
             imgui.text(f"lens samples {viewer.accum_count} / {viewer.accum_total}")
             imgui.text(f"sample time {stats['frame_ms']:.1f} ms")
         else:
