@@ -26,8 +26,8 @@ from dofsplat.viewer.toml_writer import dumps
 
 # --- the interaction level ------------------------------------------------------------------
 
-LADDER = (Level(1.0, None, None, 1.0), Level(0.5, None, 2.0, 0.25), Level(0.25, 1, 4.0, 0.05),
-          Level(0.125, 1, 8.0, 0.01))
+LADDER = (Level(1.0, None, None, None, 1.0), Level(0.5, None, 2.0, None, 0.25),
+          Level(0.25, 1, 4.0, 1.0, 0.05), Level(0.125, 1, 8.0, 1.0, 0.01))
 
 
 def test_choose_level_guesses_unmeasured_levels_from_the_full_image():
@@ -65,18 +65,21 @@ def test_the_ladder_gets_cheaper():
 def test_level_scene_reduces_size_layers_and_detail():
     scene = Scene(camera=Camera(width=640, height=480),
                   render=RenderSettings(method="accum", layers=4, lod_footprint_px=0.5))
-    reduced = level_scene(scene, Level(0.25, 1, 4.0, 0.01))
+    reduced = level_scene(scene, Level(0.25, 1, 4.0, 0.9, 0.01))
     assert (reduced.camera.width, reduced.camera.height) == (160, 120)
     assert reduced.render.layers == 1 and reduced.render.lod_footprint_px == 4.0
+    assert reduced.render.lod_bias == 0.9
     assert reduced.render.method == "splat"  # accum's fast image
     assert reduced.camera.position == scene.camera.position and reduced.lens == scene.lens
     # A level never raises what the scene asks for: fewer layers, a finer footprint stay.
-    fine = Scene(render=RenderSettings(layers=1, lod_footprint_px=6.0, method="postfilter"))
-    kept = level_scene(fine, Level(0.5, 2, 2.0, 0.1))
+    fine = Scene(render=RenderSettings(layers=1, lod_footprint_px=6.0, lod_bias=1.0,
+                                       method="postfilter"))
+    kept = level_scene(fine, Level(0.5, 2, 2.0, 0.5, 0.1))
     assert kept.render.layers == 1 and kept.render.lod_footprint_px == 6.0
+    assert kept.render.lod_bias == 1.0
     assert kept.render.method == "postfilter"
     assert level_scene(Scene(camera=Camera(width=3, height=2)),
-                       Level(0.1, None, None, 0.1)).camera.width == 1
+                       Level(0.1, None, None, None, 0.1)).camera.width == 1
 
 
 # --- focus -------------------------------------------------------------------------------------

@@ -3,9 +3,9 @@ that a frame stays under a target time; when input stops it renders the full ima
 
 A software rasteriser (llvmpipe) is bound by the splats' fragments as much as by the pixel
 count, so resolution alone does not reach the target: the ladder of :data:`LEVELS` also raises
-the level-of-detail footprint (coarser nodes: fewer, larger splats; the blur looks the same)
-and peels fewer layers (the background behind a blurred edge is what goes first). The choice of
-level is :func:`choose_level`, a pure function of the times measured so far.
+the level-of-detail footprint and bias (coarser nodes: fewer, larger splats, where the blur
+hides them) and peels fewer layers (the background behind a blurred edge is what goes first).
+The choice of level is :func:`choose_level`, a pure function of the times measured so far.
 """
 
 import dataclasses
@@ -28,27 +28,29 @@ TIMES_KEPT = 5
 
 @dataclass(frozen=True)
 class Level:
-    """One rung of the interaction ladder: image ``scale`` of the full size, ``layers`` (None:
-    the scene's own setting), the LOD footprint (px, None: the scene's), and the level's cost
-    as a fraction of the full image's, as measured on llvmpipe on the default scene (only used
-    to guess the time of a level not measured yet)."""
+    """One rung of the interaction ladder: image ``scale`` of the full size, ``layers``, the
+    LOD footprint (px) and LOD bias (each None: the scene's own), and the level's cost as a
+    fraction of the full image's, as ``tools/viewer_levels.py`` measures it on llvmpipe on the
+    default scene (only used to guess the time of a level not measured yet)."""
 
     scale: float
     layers: int | None
     lod_footprint_px: float | None
+    lod_bias: float | None
     nominal_cost: float
 
 
-#: Finest first; level 0 is the full image.
+#: Finest first; level 0 is the full image. Each rung looks closer to the full image (PSNR of
+#: the scaled-up frame, docs/viewer.md) than every cheaper one: the size drops last, since
+#: coarser LOD nodes and a higher LOD bias cost less of the look for the time they save.
 LEVELS = (
-    Level(1.0, None, None, 1.0),
-    Level(0.5, None, 2.0, 0.26),
-    Level(0.5, 1, 4.0, 0.065),
-    Level(0.35, None, 4.0, 0.04),
-    Level(0.35, 2, 4.0, 0.03),
-    Level(0.25, None, 4.0, 0.021),
-    Level(0.25, 2, 4.0, 0.008),
-    Level(0.25, 1, 8.0, 0.004),
+    Level(1.0, None, None, None, 1.0),
+    Level(0.5, None, 2.0, None, 0.27),
+    Level(0.5, 2, 2.0, 1.0, 0.13),
+    Level(0.35, 2, 2.0, 1.0, 0.05),
+    Level(0.35, 2, 3.0, 1.0, 0.028),
+    Level(0.25, 2, 3.0, 1.0, 0.011),
+    Level(0.25, 1, 4.0, 1.0, 0.004),
 )
 
 
@@ -77,7 +79,8 @@ def choose_level(times_ms: list[float | None], target_ms: float,
 
 def level_scene(scene: Scene, level: Level) -> Scene:
     """``scene`` as an interaction frame at ``level`` renders it: the camera's size scaled
-    (at least 1 px), the level's layers and LOD footprint, and method "splat" in place of
+    (at least 1 px), the level's layers, LOD footprint and bias (never finer than the scene's
+    own), and method "splat" in place of
     "accum" (the fast image of the same lens; "postfilter" stays: it is cheap already)."""
     cam = scene.camera
     width = max(1, round(cam.width * level.scale))
@@ -85,6 +88,8 @@ def level_scene(scene: Scene, level: Level) -> Scene:
     changes: dict[str, object] = {"width": width, "height": height}
     if level.lod_footprint_px is not None:
         changes["lod_footprint_px"] = max(level.lod_footprint_px, scene.render.lod_footprint_px)
+    if level.lod_bias is not None:
+        changes["lod_bias"] = max(level.lod_bias, scene.render.lod_bias)
     if scene.render.method == "accum":
         changes["method"] = "splat"
     scaled = apply_overrides(scene, **changes)

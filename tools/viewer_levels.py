@@ -1,0 +1,85 @@
+"""What each interaction level of the viewer costs and how close it looks (issue 16): every rung
+of ``dofsplat.viewer.interaction.LEVELS`` rendered headless on a scene, its median time and
+its PSNR against the full image (the reduced frame scaled up nearest-texel, as the window
+shows it), beside alternatives the ladder does not use: a quarter of the size alone, the
+pinhole view and a higher LOD bias alone at that size.
+
+    python tools/viewer_levels.py [SCENE] [--width 640 --height 480] [--repeat 5] [--json OUT]
+
+The ``nominal_cost`` of each level (its time over the full image's) is what this prints, on
+llvmpipe, for the default scene.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dofsplat.bench.metrics import psnr
+from dofsplat.gl.renderer import Renderer
+from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
+from dofsplat.scene.overrides import apply_overrides
+from dofsplat.viewer.interaction import LEVELS, Level, level_scene
+
+
+def _timed(renderer: Renderer, scene, repeat: int) -> tuple[np.ndarray, float]:
+    view = renderer.views(scene)[0]
+    image, _ = renderer.render_view(scene, view)  # warm-up: draw list, targets
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        image, _ = renderer.render_view(scene, view)
+        times.append(1e3 * (time.perf_counter() - start))
+    return np.array(image), statistics.median(times)
+
+
+def _upscaled(small: np.ndarray, width: int, height: int) -> np.ndarray:
+    rows = np.arange(height) * small.shape[0] // height
+    cols = np.arange(width) * small.shape[1] // width
+    return small[rows][:, cols]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE_PATH))
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--json", help="write the table to this JSON file")
+    args = parser.parse_args(argv)
+    scene = apply_overrides(load_scene(args.scene), width=args.width, height=args.height)
+    renderer = Renderer()
+    full, full_ms = _timed(renderer, scene, args.repeat)
+    quarter = Level(0.25, None, None, None, 0.0)
+    candidates = [(f"level {i}", level_scene(scene, level)) for i, level in enumerate(LEVELS)]
+    candidates += [
+        ("1/4 size", level_scene(scene, quarter)),
+        ("pinhole, 1/4 size", apply_overrides(level_scene(scene, quarter), aperture_radius=0.0)),
+        ("LOD bias 1, 1/4 size", apply_overrides(level_scene(scene, quarter), lod_bias=1.0)),
+    ]
+    rows = []
+    for name, reduced in candidates:
+        image, ms = _timed(renderer, reduced, args.repeat)
+        db = psnr(_upscaled(image, args.width, args.height), full)
+        render = reduced.render
+        rows.append({"name": name, "size": [reduced.camera.width, reduced.camera.height],
+                     "layers": render.layers, "lod_footprint_px": render.lod_footprint_px,
+                     "lod_bias": render.lod_bias,
+                     "ms": ms, "cost": ms / full_ms, "psnr_db": db})
+        print(f"{name:22s} {reduced.camera.width:4d}x{reduced.camera.height:<4d} layers "
+              f"{render.layers or 'auto'!s:4s} footprint {render.lod_footprint_px:4.1f} px bias "
+              f"{render.lod_bias:4.2f}  "
+              f"{ms:7.1f} ms  cost {ms / full_ms:.3f}  PSNR {db:5.1f} dB", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"scene": args.scene, "full_ms": full_ms,
+                                               "gl_renderer": renderer.gl_renderer,
+                                               "rows": rows}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
