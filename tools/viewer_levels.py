@@ -53,15 +53,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     scene = apply_overrides(load_scene(args.scene), width=args.width, height=args.height)
     renderer = Renderer()
-    full, full_ms = _timed(renderer, scene, args.repeat)
+    full, full_ms = _timed(renderer, level_scene(scene, LEVELS[0]), args.repeat)
     quarter = Level(0.25, None, None, None, 0.0)
-    candidates = [(f"level {i}", level_scene(scene, level)) for i, level in enumerate(LEVELS)]
+    candidates = [(f"level {i}", level_scene(scene, level))
+                  for i, level in enumerate(LEVELS) if i > 0]
     candidates += [
         ("1/4 size", level_scene(scene, quarter)),
         ("pinhole, 1/4 size", apply_overrides(level_scene(scene, quarter), aperture_radius=0.0)),
         ("LOD bias 1, 1/4 size", apply_overrides(level_scene(scene, quarter), lod_bias=1.0)),
     ]
-    rows = []
+    rows = [{"name": "level 0", "size": [args.width, args.height], "ms": full_ms, "cost": 1.0}]
+    print(f"level 0 (the full image) {args.width}x{args.height}  {full_ms:7.1f} ms")
     for name, reduced in candidates:
         image, ms = _timed(renderer, reduced, args.repeat)
         db = psnr(_upscaled(image, args.width, args.height), full)

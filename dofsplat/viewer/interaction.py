@@ -41,16 +41,18 @@ class Level:
 
 
 #: Finest first; level 0 is the full image. Each rung looks closer to the full image (PSNR of
-#: the scaled-up frame, docs/viewer.md) than every cheaper one: the size drops last, since
-#: coarser LOD nodes and a higher LOD bias cost less of the look for the time they save.
+#: the scaled-up frame, docs/viewer.md) than every cheaper one: the LOD bias goes up first
+#: (more blur allowed where the lens blurs anyway), then the layers down to 2 and the size
+#: down to a quarter, and only then coarser LOD nodes and a single layer.
 LEVELS = (
     Level(1.0, None, None, None, 1.0),
-    Level(0.5, None, 2.0, None, 0.27),
-    Level(0.5, 2, 2.0, 1.0, 0.13),
-    Level(0.35, 2, 2.0, 1.0, 0.05),
-    Level(0.35, 2, 3.0, 1.0, 0.028),
+    Level(0.5, None, None, 1.0, 0.15),
+    Level(0.5, 2, None, 1.0, 0.09),
+    Level(0.35, 2, None, 1.0, 0.052),
+    Level(0.25, 2, None, 1.0, 0.034),
+    Level(0.25, 2, 1.5, 1.0, 0.021),
     Level(0.25, 2, 3.0, 1.0, 0.011),
-    Level(0.25, 1, 4.0, 1.0, 0.004),
+    Level(0.25, 1, 4.0, 1.0, 0.005),
 )
 
 
