@@ -444,6 +444,22 @@ def test_cli_frames_screenshot_saves_the_window(display, scene_path, tmp_path):
     assert right > 1.5 * left  # --focus-distance reached the window's renderer
 
 
+def test_cli_opens_a_batch_spec_at_its_first_keyframe(display, scene_path, tmp_path):
+    from dofsplat.viewer.keyframes import write_spec
+
+    base = load_scene(scene_path)
+    first = apply_overrides(base, width=160, height=120, focus_distance=FAR)
+    second = apply_overrides(base, width=160, height=120, focus_distance=NEAR)
+    spec, _ = write_spec(tmp_path / "shots.toml", [first, second], scene_path, 4)
+    out = tmp_path / "window.png"
+    result = _dofsplat("view", str(spec), "--frames", "2", "--screenshot", str(out))
+    assert result.returncode == 0, result.stderr
+    pixels = read_image(out)
+    assert pixels.shape == (120, PANEL_WIDTH + 160, 3)
+    left, right = _halves(np.round(linear_to_srgb(pixels[:, PANEL_WIDTH:]) * 255))
+    assert right > 1.5 * left  # keyframe 1 focuses on the wall
+
+
 def test_cli_without_display_says_how_to_get_one(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     result = _dofsplat("view", "--frames", "1", env=env, timeout=60)
@@ -699,6 +715,13 @@ def test_dropped_files_open_or_leave_a_one_line_message(home, scene_path, tmp_pa
         pixels = home.frame()  # still running, on the same scene and view
         assert pixels.shape == (H, W + PANEL_WIDTH, 3)
         assert home.call("camera") == camera
+    # A Gaussian-splat capture: opened, or one line saying what it is.
+    capture = Path(__file__).resolve().parents[1] / "scenes" / "captures" / "sample_3dgs.ply"
+    opened = home.call("open_path", capture)
+    message = home.get("message")
+    assert "\n" not in message and capture.name in message
+    assert opened or "capture" in message
+    home.frame()
     # A surfel PLY opens with a camera framed on it and the focus at its centre.
     ball = tmp_path / "ball.ply"
     write_surfel_ply(ball, make_shape("sphere", radius=0.3, spacing=0.02))

@@ -43,7 +43,14 @@ def open_file(path: str | Path, current: Scene) -> Opened:
             source, keyframes = load_keyframes(path)
             return Opened(keyframes[0], source, keyframes)
         return Opened(load_scene(path), path)
-    loaded = scene_from_dict({"model": [{"file": path.name}]}, path.parent, str(path))
+    try:
+        loaded = scene_from_dict({"model": [{"file": path.name}]}, path.parent, str(path))
+    except DofsplatError as err:
+        if _is_capture(path):  # say what it is, rather than which surfel field it lacks
+            raise DofsplatError(f"{path}: a Gaussian-splat capture, which the scene loader "
+                                f"does not take as a model ({' '.join(str(err).split())})"
+                                ) from None
+        raise
     if loaded.surfel_count == 0:
         raise DofsplatError(f"{path}: the model has no surfels to show")
     scene = dataclasses.replace(current, models=loaded.models, lights=list(current.lights),
@@ -51,6 +58,13 @@ def open_file(path: str | Path, current: Scene) -> Opened:
     camera = framed_camera(scene, current.camera)
     return Opened(dataclasses.replace(scene, camera=camera,
                                       lens=framed_lens(scene, camera, current.lens)), path)
+
+
+def _is_capture(path: Path) -> bool:
+    from dofsplat.captures.ply import is_capture_ply
+
+    return path.suffix.lower() == ".splat" or (path.suffix.lower() == ".ply"
+                                               and is_capture_ply(path))
 
 
 def _sphere(scene: Scene) -> tuple[np.ndarray, float]:
