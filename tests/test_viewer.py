@@ -615,6 +615,20 @@ def test_overlays_match_the_numpy_coc(home):
     assert np.abs(pixels.astype(np.float64) - expected).max() <= 1.0
     outline = pixels[overlays.outline(sharp)]
     assert (outline == np.round(linear_to_srgb(overlays.PEAKING_COLOUR) * 255)).all()
+    # Pulling focus (a slider held): the overlay follows live over the interaction frames,
+    # from the same depth map (the camera has not moved).
+    home.call("touch")
+    home.call("apply", focus_distance=FAR)
+    pixels = home.image_part(home.frame())
+    shown = home.get("frames.shown")
+    assert home.get("frames.interaction") is not None and shown.shape[1] < W
+    lens = home.get("scene.lens")
+    numpy_coc = np.where(depth < FAR, 1.0, -1.0) * coc_radius_px(depth, camera, lens)
+    expected = _srgb8(overlays.peaking(_upscaled(shown, (W, H)), numpy_coc, 1.0))
+    assert np.abs(pixels.astype(np.float64) - expected).max() <= 1.0
+    assert overlays.in_focus(numpy_coc, 1.0)[20:H - 20, W // 2 + 30:W - 20].all()
+    home.call("release")
+    home.frame()
     home.call("set_overlay", "none")
     home.frame()
 

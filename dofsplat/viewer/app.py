@@ -264,16 +264,18 @@ class Viewer(InputHandlers, Actions):
     # --- one frame ---------------------------------------------------------------------------
     def step(self, *, capture: bool = False, wait: bool = False) -> np.ndarray | None:
         """One frame: events, WASD motion, render if needed, image and panel, swap. With
-        ``capture`` the window (panel included) is returned as (H, W, 3) uint8 sRGB."""
+        ``capture`` the window (panel included) is returned as (H, W, 3) uint8 sRGB. ``frame_ms``
+        is its time from the events on (not the wait for them, with ``wait``)."""
         imgui = self._imgui
         glfw.make_context_current(self.window)
-        start = time.perf_counter()
         idle = self._idle_for() if wait else None
         if idle:
             glfw.wait_events_timeout(idle)
         else:
             glfw.poll_events()
-        now = time.perf_counter()
+        # The frame's own time starts after the wait for input (its events are handled in it),
+        # so that the target of the next interaction frame is not charged for idling.
+        start = now = time.perf_counter()
         self._fly(min(now - self._last_step, MAX_FLY_STEP_S))
         self._last_step = now
         fw, fh = glfw.get_framebuffer_size(self.window)

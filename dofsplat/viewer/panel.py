@@ -156,7 +156,7 @@ def _focus_overlays(viewer: PanelHost) -> None:
         imgui.text_colored((*FRONT_COLOUR, 1.0), f"in front: +{viewer.coc_scale_px:.3g} px")
         imgui.same_line()
         imgui.text_colored((*BEHIND_COLOUR, 1.0), f"behind: -{viewer.coc_scale_px:.3g} px")
-    if viewer.overlay != "none" and viewer.coc_map() is None:
+    if viewer.overlay != "none" and viewer.depth_map() is None:
         imgui.text_disabled("(the overlay shows once the view holds still)")
 
 
