@@ -10,6 +10,7 @@ from typing import NoReturn
 from dofsplat.errors import DofsplatError, DofsplatWarning
 from dofsplat.jsonfile import write_json_atomic
 from dofsplat.scene.flags import add_scene_overrides, load_with_overrides
+from dofsplat.viewer.overlays import COMPARISONS, OVERLAYS  # NumPy only: no window code
 
 EXIT_ERROR = 1
 #: A command line argparse cannot parse (its own convention).
@@ -104,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--save-prefix", default="dofsplat-view",
                       help="files the keys save: PREFIX-NNN.png/.exr/.toml "
                            "(default: dofsplat-view)")
-    view.add_argument("--overlay", choices=("none", "coc", "peaking"), default="none",
+    view.add_argument("--overlay", choices=OVERLAYS, default="none",
                       help="start with an overlay: the CoC map or focus peaking (key O)")
-    view.add_argument("--compare", choices=("split", "heat"),
+    view.add_argument("--compare", choices=COMPARISONS,
                       help="start in the comparison mode: fast | accum split screen, or their "
                            "difference heat map (keys C, H)")
     view.set_defaults(run=cmd_view)

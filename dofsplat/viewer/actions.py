@@ -117,6 +117,11 @@ class Actions:
         self.frames.compare = bool(on)
 
     # --- keyframes ---------------------------------------------------------------------------
+    def set_keyframes(self, keyframes: list[Scene]) -> None:
+        """Take the keyframes of a batch spec (their images are the batch's to render)."""
+        self.keyframes = list(keyframes)
+        self.keyframe_images = [None] * len(self.keyframes)
+
     def add_keyframe(self) -> int:
         """Add the current view (camera, lens, settings) as a keyframe, with its full image;
         returns the keyframe count."""
@@ -161,8 +166,7 @@ class Actions:
             self.message = " ".join(f"{path}: cannot open ({type(err).__name__}: {err})".split())
             return False
         self.set_scene(opened.scene, opened.source)
-        self.keyframes = list(opened.keyframes)
-        self.keyframe_images = [None] * len(self.keyframes)
+        self.set_keyframes(opened.keyframes)
         self.frames.invalidate()
         camera = opened.scene.camera
         sx, sy = self._scale()  # the image's size is in framebuffer pixels

@@ -13,6 +13,7 @@ from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.app import Viewer
 from dofsplat.viewer.display import write_window_image
 from dofsplat.viewer.keyframes import is_batch_spec, load_keyframes
+from dofsplat.viewer.overlays import COMPARISONS
 from dofsplat.viewer.window import check_display, import_ui
 
 
@@ -37,12 +38,11 @@ def run_viewer(args: argparse.Namespace) -> int:
         source, scene = Path(args.scene or DEFAULT_SCENE_PATH), load_with_overrides(args)
     viewer = Viewer(scene, source=source, vsync=not args.no_vsync and args.frames is None,
                     save_prefix=args.save_prefix)
-    viewer.keyframes = keyframes
-    viewer.keyframe_images = [None] * len(keyframes)
+    viewer.set_keyframes(keyframes)
     viewer.set_overlay(args.overlay)
     if args.compare is not None:
         viewer.set_compare(True)
-        viewer.heat_map = args.compare == "heat"
+        viewer.heat_map = args.compare == COMPARISONS[1]
     frames = args.frames
     try:
         pixels = viewer.step(capture=frames == 1)

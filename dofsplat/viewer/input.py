@@ -5,8 +5,8 @@ The callbacks are public so that tests drive the viewer exactly as a user's inpu
 over the image moves the camera (drag: orbit; right, middle or shift drag: pan; wheel: zoom;
 click: focus there); input over the panel goes to Dear ImGui. A move calls ``touch``: the viewer
 renders interaction frames until input stops (``release``: the button or key let go, or no
-input for a moment). The handlers only change the camera's state, so
-however many events a frame's ``poll_events`` delivers, the frame renders once, with the last.
+input for a moment). The handlers only change the camera's state, so however many events a
+frame's ``poll_events`` delivers, the frame renders once, with the last.
 """
 
 import math

@@ -7,6 +7,8 @@ import numpy as np
 
 #: The overlays, in the order the O key steps through them.
 OVERLAYS = ("none", "coc", "peaking")
+#: The comparison's two views: the split screen and the heat map (the H key toggles them).
+COMPARISONS = ("split", "heat")
 #: CoC map colours (linear RGB): in front of the focus plane, behind it, at it, no surface.
 FRONT_COLOUR = np.array([1.0, 0.25, 0.02])
 BEHIND_COLOUR = np.array([0.02, 0.3, 1.0])
