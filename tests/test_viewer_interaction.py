@@ -149,6 +149,9 @@ def test_heat_map_ramp_and_split():
     heat = overlays.heat_colours(diff, 0.1)[0]
     assert heat[0] == pytest.approx(overlays.HEAT_RAMP[0])
     assert heat[1] == pytest.approx(overlays.HEAT_RAMP[-1]) == heat[2]
+    small = np.arange(6).reshape(2, 3, 1)
+    assert overlays.upscaled(small, (6, 4))[..., 0].tolist() == [[0, 0, 1, 1, 2, 2]] * 2 + [
+        [3, 3, 4, 4, 5, 5]] * 2
     left, right = np.zeros((2, 4, 3)), np.ones((2, 4, 3))
     halves = overlays.split(left, right * 0.5, 2)[:, :, 0]
     assert halves.tolist() == [[0.0, 0.0, overlays.SPLIT_LINE_COLOUR[0], 0.5]] * 2

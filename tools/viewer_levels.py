@@ -24,6 +24,7 @@ from dofsplat.gl.renderer import Renderer
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
 from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.interaction import LEVELS, Level, level_scene
+from dofsplat.viewer.overlays import upscaled
 
 
 def _timed(renderer: Renderer, scene, repeat: int) -> tuple[np.ndarray, float]:
@@ -35,12 +36,6 @@ def _timed(renderer: Renderer, scene, repeat: int) -> tuple[np.ndarray, float]:
         image, _ = renderer.render_view(scene, view)
         times.append(1e3 * (time.perf_counter() - start))
     return np.array(image), statistics.median(times)
-
-
-def _upscaled(small: np.ndarray, width: int, height: int) -> np.ndarray:
-    rows = np.arange(height) * small.shape[0] // height
-    cols = np.arange(width) * small.shape[1] // width
-    return small[rows][:, cols]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"level 0 (the full image) {args.width}x{args.height}  {full_ms:7.1f} ms")
     for name, reduced in candidates:
         image, ms = _timed(renderer, reduced, args.repeat)
-        db = psnr(_upscaled(image, args.width, args.height), full)
+        db = psnr(upscaled(image, (args.width, args.height)), full)
         render = reduced.render
         rows.append({"name": name, "size": [reduced.camera.width, reduced.camera.height],
                      "layers": render.layers, "lod_footprint_px": render.lod_footprint_px,

@@ -67,7 +67,7 @@ class Viewer(InputHandlers, Actions):
         self.heat_map = False
         self.heat_scale = DEFAULT_HEAT_SCALE
         self.keyframes: list[Scene] = []
-        self.keyframe_images: list[np.ndarray] = []
+        self.keyframe_images: list[np.ndarray | None] = []
         self.depths = DepthCache()
         self._touched = -math.inf
         self._panel_held = False
@@ -243,10 +243,8 @@ class Viewer(InputHandlers, Actions):
         coc = self.coc_map() if self.overlay != "none" else None
         if coc is None:
             return shown
-        if shown.shape[:2] != coc.shape:  # nearest-texel upscale, as the display draws it
-            rows = np.arange(coc.shape[0]) * shown.shape[0] // coc.shape[0]
-            cols = np.arange(coc.shape[1]) * shown.shape[1] // coc.shape[1]
-            shown = shown[rows][:, cols]
+        if shown.shape[:2] != coc.shape:
+            shown = overlays.upscaled(shown, (coc.shape[1], coc.shape[0]))
         if self.overlay == "coc":
             return overlays.with_alpha(overlays.coc_colours(coc, self.coc_scale_px))
         return overlays.with_alpha(overlays.peaking(shown, coc, self.peaking_px))

@@ -83,6 +83,14 @@ def split(left: np.ndarray, right: np.ndarray, column: int) -> np.ndarray:
     return out
 
 
+def upscaled(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` (h, w, C) scaled to ``size`` (W, H) by the nearest texel, as the display draws
+    a reduced-resolution interaction frame."""
+    rows = np.arange(size[1]) * image.shape[0] // size[1]
+    cols = np.arange(size[0]) * image.shape[1] // size[0]
+    return image[rows][:, cols]
+
+
 def with_alpha(rgb: np.ndarray) -> np.ndarray:
     """(H, W, 4) float32 with alpha 1, the display's format."""
     return np.concatenate([rgb, np.ones((*rgb.shape[:2], 1))], axis=2).astype(np.float32)
