@@ -242,3 +242,22 @@ def test_framed_camera_sees_the_whole_model():
     lo, hi = scene.bounds()
     back = coc_radius_px(distance + np.linalg.norm(hi - lo) / 2, camera, lens)
     assert back == pytest.approx(6.0, rel=0.05)
+
+
+def test_a_model_opened_on_its_own_is_written_as_a_scene_with_that_model(tmp_path):
+    from dofsplat.scene.loading import load_scene
+    from dofsplat.surfels.ply import write_surfel_ply
+    from dofsplat.surfels.shapes import make_shape
+    from dofsplat.viewer.toml_writer import write_scene_toml
+
+    (tmp_path / "models").mkdir()
+    ball = tmp_path / "models" / "ball.ply"
+    write_surfel_ply(ball, make_shape("sphere", radius=0.3, spacing=0.05))
+    view = Scene(camera=Camera(position=(0.0, 0.0, 2.0), look_at=(0.0, 0.0, 0.0)),
+                 lens=Lens(0.01, 2.0))
+    (tmp_path / "out").mkdir()
+    path = write_scene_toml(tmp_path / "out" / "view.toml", view, ball)
+    loaded = load_scene(path)
+    assert loaded.camera == view.camera and loaded.lens == view.lens
+    assert [len(m.surfels) for m in loaded.models] == [len(make_shape("sphere", radius=0.3,
+                                                                      spacing=0.05))]
