@@ -112,7 +112,8 @@ class FrameSource:
         return self.interaction is None
 
     def invalidate(self) -> None:
-        """Render afresh next time (the renderer's state was changed behind our back)."""
+        """Render afresh next time: the scene's models changed (the keys hold only the view:
+        camera, lens and render settings)."""
         self._full_key = self._shown_key = None
 
     def needs_work(self, scene: Scene, moving: bool) -> bool:
