@@ -2,7 +2,8 @@
 handlers, in a real window, timing every frame, then the time until the full image is back.
 
     xvfb-run -a python tools/viewer_drag.py [SCENE] [--width 640 --height 480] [--events 40]
-                                            [--kind orbit|focus] [--json OUT.json]
+                                            [--kind orbit|focus] [--overlay none|coc|peaking]
+                                            [--json OUT.json]
 
 ``orbit``: a left-button drag across the image (``on_cursor_pos`` / ``on_mouse_button``), one
 cursor event a frame. ``focus``: a focus pull as the panel's slider makes it (``touch`` and
@@ -22,6 +23,7 @@ import numpy as np
 
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
 from dofsplat.scene.overrides import apply_overrides
+from dofsplat.viewer.overlays import OVERLAYS
 
 GLFW_PRESS, GLFW_RELEASE, GLFW_LEFT = 1, 0, 0
 #: Longest wait for the full image after the drag (s).
@@ -71,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--events", type=int, default=40)
     parser.add_argument("--kind", choices=("orbit", "focus"), default="orbit")
+    parser.add_argument("--overlay", choices=OVERLAYS, default="none",
+                        help="an overlay on during the drag")
     parser.add_argument("--json", help="write the figures to this JSON file")
     args = parser.parse_args(argv)
 
@@ -78,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
 
     scene = apply_overrides(load_scene(args.scene), width=args.width, height=args.height)
     viewer = Viewer(scene, source=Path(args.scene), vsync=False)
+    viewer.set_overlay(args.overlay)
     try:
         viewer.step()  # the first full image
         full_ms = float(viewer.stats["frame_ms"])
@@ -88,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     times = [f["frame_ms"] for f in frames]
     result = {
         "scene": args.scene, "image": [args.width, args.height], "kind": args.kind,
+        "overlay": args.overlay,
         "events": args.events, "target_ms": viewer.frames.target_ms,
         "full_render_ms": full_ms, "median_frame_ms": statistics.median(times),
         "p90_frame_ms": float(np.percentile(times, 90)), "max_frame_ms": max(times),
@@ -95,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
                                                                for f in frames if f["size"]}),
         "full_image_after_last_event_s": settle_s, "gl_renderer": viewer.gl_renderer,
     }
-    print(f"{args.kind} drag, {args.events} events, {args.width}x{args.height}: median frame "
+    print(f"{args.kind} drag ({args.overlay} overlay), {args.events} events, "
+          f"{args.width}x{args.height}: median frame "
           f"{result['median_frame_ms']:.0f} ms (p90 {result['p90_frame_ms']:.0f}, max "
           f"{result['max_frame_ms']:.0f}), levels {sorted(set(result['levels']) - {None})}, "
           f"full image {settle_s:.2f} s after the last event (full render {full_ms:.0f} ms)")

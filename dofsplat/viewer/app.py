@@ -212,10 +212,12 @@ class Viewer(InputHandlers, Actions):
 
     # --- rendering and showing ---------------------------------------------------------------
     def _render(self, scene: Scene) -> None:
-        start = time.perf_counter()
         moving = self.moving
+        # The last frame's time besides rendering (overlays, upload, panel, swap).
         overhead = max(self.frame_ms - self._render_ms, 0.0)
+        start = time.perf_counter()
         self.frames.update(scene, moving, overhead)
+        self._render_ms = 1e3 * (time.perf_counter() - start)
         if self.overlay != "none" and not moving and self.frames.shown_is_full:
             self.depths.get(self.renderer, scene)  # once per view: the overlays' depth map
         # Anything rendered since the last upload counts, a save's render between frames too.
@@ -224,7 +226,6 @@ class Viewer(InputHandlers, Actions):
         if key != self._display_key:
             self._display_key = key
             self.display.upload(self.composed(scene))
-        self._render_ms = 1e3 * (time.perf_counter() - start)
 
     def composed(self, scene: Scene) -> np.ndarray:
         """The picture the window shows: the comparison (split screen or heat map) once its
