@@ -460,6 +460,14 @@ def test_cli_opens_a_batch_spec_at_its_first_keyframe(display, scene_path, tmp_p
     assert right > 1.5 * left  # keyframe 1 focuses on the wall
 
 
+def test_cli_starts_with_an_overlay_and_the_comparison(display, scene_path, tmp_path):
+    result = _dofsplat("view", str(scene_path), "--width", "160", "--height", "120",
+                       "--method", "accum", "--samples", "3", "--compare", "heat",
+                       "--overlay", "peaking", "--frames", "5")
+    assert result.returncode == 0, result.stderr
+    assert "PSNR fast vs accum (3/3 samples)" in result.stdout
+
+
 def test_cli_without_display_says_how_to_get_one(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     result = _dofsplat("view", "--frames", "1", env=env, timeout=60)

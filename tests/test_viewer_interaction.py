@@ -50,11 +50,13 @@ def test_choose_level_trusts_measurements_over_guesses():
     assert choose_level([10.0, None, None, None], 100.0, LADDER) == 1
 
 
-def test_level_times_keep_the_median_of_the_last_few():
+def test_level_times_keep_the_median_of_the_last_three():
     times = LevelTimes(3)
-    for ms in (100.0, 10.0, 12.0, 11.0, 500.0, 13.0, 9.0):
+    for ms in (100.0, 10.0, 12.0, 500.0, 11.0):
         times.add(1, ms)
-    assert times.medians() == [None, 12.0, None]  # of 12, 11, 500, 13, 9
+    assert times.medians() == [None, 12.0, None]  # of 12, 500, 11: the outlier ignored
+    times.add(1, 300.0)
+    assert times.medians()[1] == 300.0  # of 500, 11, 300: two slow frames move it
 
 
 def test_the_ladder_gets_cheaper():

@@ -57,9 +57,12 @@ def run_viewer(args: argparse.Namespace) -> int:
         if args.screenshot is not None:
             write_window_image(args.screenshot, pixels)
         saved = f"wrote {args.screenshot}: " if args.screenshot else ""
+        compared = viewer.frames.psnr
+        psnr = (f", PSNR fast vs accum ({viewer.accum_count}/{viewer.accum_total} samples) "
+                f"{compared:.2f} dB" if compared is not None else "")
         print(f"{saved}{frames} frames, window {pixels.shape[1]}x{pixels.shape[0]}, "
               f"start-up {startup_s:.2f} s, last render {viewer.stats.get('frame_ms', 0):.1f} ms, "
-              f"last frame {viewer.frame_ms:.1f} ms, {viewer.renderer.gl_renderer}")
+              f"last frame {viewer.frame_ms:.1f} ms{psnr}, {viewer.renderer.gl_renderer}")
     finally:
         viewer.close()
     return 0

@@ -113,8 +113,9 @@ class FrameSource:
 
     def invalidate(self) -> None:
         """Render afresh next time: the scene's models changed (the keys hold only the view:
-        camera, lens and render settings)."""
+        camera, lens and render settings); the times measured were the old scene's."""
         self._full_key = self._shown_key = None
+        self.times = LevelTimes()
 
     def needs_work(self, scene: Scene, moving: bool) -> bool:
         """Whether ``update`` would render anything."""

@@ -22,8 +22,9 @@ DEFAULT_TARGET_MS = 100.0
 #: that ends by itself (a button, key or slider let go) ends at once; this is for the wheel and
 #: for a drag held still (long enough to span the gaps between a wheel's notches).
 SETTLE_S = 0.25
-#: Measured times kept per level (their median is the level's time).
-TIMES_KEPT = 5
+#: Measured times kept per level (their median is the level's time: one outlier does not move
+#: it, two frames of a slower view do).
+TIMES_KEPT = 3
 
 
 @dataclass(frozen=True)
