@@ -212,6 +212,19 @@ def test_alpha_view_stages(captures):
     np.testing.assert_allclose(view.alpha_depth[..., 3], view.image[..., 3])
 
 
+def test_view_depth_of_a_capture_is_the_twins_opacity_weighted_depth(renderer, captures):
+    """Renderer.view_depth (click-to-focus and the viewer's focus overlays) in alpha
+    compositing: Σ T α z / A of the twin's depth target, NaN where nothing is composited."""
+    scene = _scene(captures["3dgs"], "pinhole")
+    view = renderer.views(scene)[0]
+    gpu = renderer.view_depth(scene, view)
+    splat_set = scene_splats(scene)
+    sums = np.flipud(render_view(scene, splat_set, view).alpha_depth)
+    covered = sums[..., 3] > 1e-3
+    assert covered.mean() > 0.3 and np.all(np.isnan(gpu[sums[..., 3] == 0]))
+    np.testing.assert_allclose(gpu[covered], sums[covered, 0] / sums[covered, 3], rtol=1e-4)
+
+
 # --- scene hooks ------------------------------------------------------------------------------
 
 

@@ -737,13 +737,11 @@ def test_dropped_files_open_or_leave_a_one_line_message(home, scene_path, tmp_pa
         pixels = home.frame()  # still running, on the same scene and view
         assert pixels.shape == (H, W + PANEL_WIDTH, 3)
         assert home.call("camera") == camera
-    # A Gaussian-splat capture: opened, or one line saying what it is.
+    # A Gaussian-splat capture opens (alpha compositing, by its kind) and renders.
     capture = Path(__file__).resolve().parents[1] / "scenes" / "captures" / "sample_3dgs.ply"
-    opened = home.call("open_path", capture)
-    message = home.get("message")
-    assert "\n" not in message and capture.name in message
-    assert opened or "capture" in message
+    assert home.call("open_path", capture), home.get("message")
     home.frame()
+    assert home.get("stats")["splats"] > 1000
     # A surfel PLY opens with a camera framed on it and the focus at its centre.
     ball = tmp_path / "ball.ply"
     write_surfel_ply(ball, make_shape("sphere", radius=0.3, spacing=0.02))

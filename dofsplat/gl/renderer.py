@@ -14,7 +14,7 @@ import moderngl
 import numpy as np
 
 from dofsplat import progress
-from dofsplat.constants import LAYERS_PER_PASS
+from dofsplat.constants import EMPTY_COVERAGE, LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.alpha import AlphaPass
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
@@ -184,6 +184,24 @@ class Renderer:
         (``render_stats`` gives them)."""
         texture, layers = self._render_view(scene, view)
         return np.flipud(read_texture(texture)), layers
+
+    @on_own_context
+    def view_depth(self, scene: Scene, view: View) -> np.ndarray:
+        """(H, W) view depth of the nearest surface in one view, rows top to bottom, NaN where
+        nothing is: its first layer's mean depth, or in alpha compositing (captures) the
+        opacity-weighted mean depth of the splats composited there."""
+        _, layers = self._render_view(scene, view)
+        shape = (view.height, view.width)
+        if view.alpha_compositing:
+            sums = read_texture(self._alpha_pass.target((view.width, view.height)).depth)
+        elif layers:
+            sums = read_texture(self._targets[0].depth_opacity_range)
+        else:
+            return np.full(shape, np.nan)
+        depth_sum, weight = sums[..., 0].astype(np.float64), sums[..., 3].astype(np.float64)
+        depth = np.divide(depth_sum, weight, out=np.full(shape, np.nan),
+                          where=weight > EMPTY_COVERAGE)
+        return np.flipud(depth)  # GL rows bottom up
 
     @on_own_context
     def view_layers(self, scene: Scene, view: View) -> ViewLayers:

@@ -1,12 +1,11 @@
 """The view depth of the nearest surface at each pixel, for click-to-focus and the focus
-overlays: the pinhole view's first layer (the same view without lens blur), Σρz / Σρ, kept
+overlays: the pinhole view's (the same view without lens blur; ``Renderer.view_depth``), kept
 while the camera stays where it is (the lens does not move the surfaces)."""
 
 import dataclasses
 
 import numpy as np
 
-from dofsplat.constants import EMPTY_COVERAGE
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
 from dofsplat.scene.overrides import apply_overrides
@@ -19,16 +18,8 @@ def depth_map(renderer: Renderer, scene: Scene) -> np.ndarray:
     """(H, W) view depth of the nearest surface (rows top down), NaN where there is none."""
     pinhole = apply_overrides(scene, aperture_radius=0.0)
     pinhole = dataclasses.replace(pinhole, render=dataclasses.replace(pinhole.render, layers=1))
-    frame = renderer.views(pinhole, "postfilter")[0]  # the pinhole centre view
-    layers = renderer.view_layers(pinhole, frame)
-    h, w = scene.camera.height, scene.camera.width
-    if not layers.color_weights:
-        return np.full((h, w), np.nan)
-    weight = layers.color_weights[0][..., 3].astype(np.float64)
-    depth_sum = layers.depth_opacity_ranges[0][..., 0].astype(np.float64)
-    covered = weight > EMPTY_COVERAGE
-    depth = np.divide(depth_sum, weight, out=np.full((h, w), np.nan), where=covered)
-    return np.flipud(depth)  # GL rows bottom up
+    view = renderer.views(pinhole, "postfilter")[0]  # the pinhole centre view
+    return renderer.view_depth(pinhole, view)
 
 
 def depth_near(depth: np.ndarray, x: int, y: int, radius: int = PICK_RADIUS_PX) -> float | None:

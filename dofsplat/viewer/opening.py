@@ -1,7 +1,7 @@
 """Files opened in a running viewer (dropped on its window): a scene TOML, a batch spec (its
-first keyframe shown), or a model file (surfel PLY, point cloud, mesh: whatever a scene's
-``[[model]] file`` takes) viewed on its own with a camera framed on it. Every failure is a
-one-line DofsplatError; the viewer shows it and keeps the scene it had."""
+first keyframe shown), or a model file (surfel PLY, point cloud, mesh, Gaussian-splat capture:
+whatever a scene's ``[[model]] file`` takes) viewed on its own with a camera framed on it.
+Every failure is a one-line DofsplatError; the viewer shows it and keeps the scene it had."""
 
 import dataclasses
 import math
@@ -43,28 +43,17 @@ def open_file(path: str | Path, current: Scene) -> Opened:
             source, keyframes = load_keyframes(path)
             return Opened(keyframes[0], source, keyframes)
         return Opened(load_scene(path), path)
-    try:
-        loaded = scene_from_dict({"model": [{"file": path.name}]}, path.parent, str(path))
-    except DofsplatError as err:
-        if _is_capture(path):  # say what it is, rather than which surfel field it lacks
-            raise DofsplatError(f"{path}: a Gaussian-splat capture, which the scene loader "
-                                f"does not take as a model ({' '.join(str(err).split())})"
-                                ) from None
-        raise
+    loaded = scene_from_dict({"model": [{"file": path.name}]}, path.parent, str(path))
     if loaded.surfel_count == 0:
-        raise DofsplatError(f"{path}: the model has no surfels to show")
+        raise DofsplatError(f"{path}: the model has no surfels or Gaussians to show")
+    # The compositing follows the new model's kind (a capture: "alpha"), not the old scene's.
+    render = dataclasses.replace(current.render, compositing=loaded.render.compositing)
     scene = dataclasses.replace(current, models=loaded.models, lights=list(current.lights),
-                                path=None)
+                                render=render, path=None)
+    scene.compositing()  # a one-line error now rather than at the first frame
     camera = framed_camera(scene, current.camera)
     return Opened(dataclasses.replace(scene, camera=camera,
                                       lens=framed_lens(scene, camera, current.lens)), path)
-
-
-def _is_capture(path: Path) -> bool:
-    from dofsplat.captures.ply import is_capture_ply
-
-    return path.suffix.lower() == ".splat" or (path.suffix.lower() == ".ply"
-                                               and is_capture_ply(path))
 
 
 def _sphere(scene: Scene) -> tuple[np.ndarray, float]:
