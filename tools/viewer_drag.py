@@ -13,7 +13,6 @@ the seconds from the last event to the full-resolution image on screen.
 """
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -21,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dofsplat.bench.common import machine_info
+from dofsplat.jsonfile import json_ready, write_json_atomic
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
 from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.overlays import OVERLAYS
@@ -99,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         "p90_frame_ms": float(np.percentile(times, 90)), "max_frame_ms": max(times),
         "levels": [f["level"] for f in frames], "sizes": sorted({tuple(f["size"])
                                                                for f in frames if f["size"]}),
-        "full_image_after_last_event_s": settle_s, "gl_renderer": viewer.gl_renderer,
+        "full_image_after_last_event_s": settle_s, "machine": machine_info(viewer.gl_renderer),
     }
     print(f"{args.kind} drag ({args.overlay} overlay), {args.events} events, "
           f"{args.width}x{args.height}: median frame "
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{result['max_frame_ms']:.0f}), levels {sorted(set(result['levels']) - {None})}, "
           f"full image {settle_s:.2f} s after the last event (full render {full_ms:.0f} ms)")
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=1) + "\n")
+        write_json_atomic(args.json, json_ready(result, "null"))
     return 0
 
 

@@ -11,16 +11,16 @@ llvmpipe, for the default scene.
 """
 
 import argparse
-import json
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
+from dofsplat.bench.common import machine_info
 from dofsplat.bench.metrics import psnr
 from dofsplat.gl.renderer import Renderer
+from dofsplat.jsonfile import json_ready, write_json_atomic
 from dofsplat.scene.loading import DEFAULT_SCENE_PATH, load_scene
 from dofsplat.scene.overrides import apply_overrides
 from dofsplat.viewer.interaction import LEVELS, Level, level_scene
@@ -72,9 +72,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{render.lod_bias:4.2f}  "
               f"{ms:7.1f} ms  cost {ms / full_ms:.3f}  PSNR {db:5.1f} dB", flush=True)
     if args.json:
-        Path(args.json).write_text(json.dumps({"scene": args.scene, "full_ms": full_ms,
-                                               "gl_renderer": renderer.gl_renderer,
-                                               "rows": rows}, indent=1) + "\n")
+        write_json_atomic(args.json, json_ready({
+            "scene": args.scene, "full_ms": full_ms, "repeat": args.repeat,
+            "machine": machine_info(renderer.gl_renderer), "rows": rows}, "null"))
     return 0
 
 
