@@ -104,8 +104,8 @@ vec3 capture_color(vec3 d) {
 // (dofsplat.disc_profile). An anisotropic V0 is taken as an affine image of that isotropic case
 // with the same second moment, V0 + R^2/4 I, and the disc's edge as sharp as an isotropic
 // Gaussian of variance tr(V0)/2: b = R / sqrt(tr(V0)/2), shape = (V0 + R^2/4 I) / (1 + b^2/4).
-// At R = 0 this is the un-blurred Gaussian; for isotropic V0 it is exact (README "Where we
-// depart" has its measured error for elongated footprints). It keeps its radius whatever the LOD
+// At R = 0 this is the un-blurred Gaussian; for isotropic V0 it is exact (its measured error
+// for elongated footprints is beside KERNELS in dofsplat/constants.py). It keeps its radius whatever the LOD
 // node (the blur's edge stays where the lens puts it): the node's Gaussian, part of V0, only
 // softens that edge, within what LOD selection allows.
 vec4 kernel_shape(mat2 V0, float coc_px, float lod_blur_px2) {

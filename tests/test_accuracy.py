@@ -1,7 +1,7 @@
 """The fast method against the lens-sampling ground truth (accum, N = 256).
 
 What the thresholds rest on: the fast method blurs each splat by the lens's disc (the default
-kernel; an anisotropic footprint's disc is approximated, see README "Where we depart"), and
+kernel; an anisotropic footprint's disc is approximated, see docs/design-notes.md), and
 partial occlusion is approximated by layers; the measured PSNRs are printed (pytest -s) and the
 thresholds sit a couple of dB below them.
 """

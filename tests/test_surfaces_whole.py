@@ -1,4 +1,4 @@
-"""Surfaces that stay whole under strong blur (README "Where we depart": the lens-shear weight and
+"""Surfaces that stay whole under strong blur (docs/design-notes.md: the lens-shear weight and
 the coverage-aware layer merge), each against the lens-sampling ground truth.
 
 Thresholds sit a couple of dB under the measured figures (printed with pytest -s) and far above
