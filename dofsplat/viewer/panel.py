@@ -262,7 +262,8 @@ def _statistics(viewer: PanelHost) -> None:
             imgui.text(f"render time {stats['frame_ms']:.1f} ms")
         imgui.text(f"frame time {viewer.frame_ms:.1f} ms")
         _interaction(viewer)
-        imgui.text(f"splats drawn {stats['splats']:,} of {stats['surfels']:,} surfels")
+        kind = "Gaussians" if any(m.capture is not None for m in viewer.scene.models) else "surfels"
+        imgui.text(f"splats drawn {stats['splats']:,} of {stats['surfels']:,} {kind}")
         imgui.text(f"max CoC radius {stats['max_coc_px']:.1f} px")
     imgui.text_wrapped(f"GL: {viewer.gl_renderer}")
     if viewer.message:
