@@ -161,6 +161,18 @@ def test_ply_faces_vertex_colours_and_outward_normals(tmp_path, inverted):
     assert np.all(s.color[near_red, 1:] < 0.25)
 
 
+def test_mesh_faces_of_zero_area_are_dropped(tmp_path):
+    """A degenerate (zero-area) face has no normal: it is dropped before sampling, and the
+    samples lie on the other faces with their normals."""
+    v, faces = _tetra()
+    v = np.vstack([v, [[3, 3, 3]]]).astype(np.float32)
+    path = tmp_path / "degenerate.obj"
+    trimesh.Trimesh(v, [*faces, [0, 4, 0]], process=False).export(path)
+    surfels = read_model(path, samples=400, seed=1)
+    assert len(surfels) > 100 and np.all(np.isfinite(surfels.normal))
+    assert np.abs(surfels.position).max() <= 1.0 + 1e-6  # nothing on the sliver out to (3, 3, 3)
+
+
 def test_tristrip_decoding_keeps_the_winding_and_drops_degenerates():
     strips = [np.array([0, 1, 2, 3, -1, 4, 5, 6, 6, 7])]
     tri = decode_tristrips(Path("x.ply"), strips, 8)

@@ -139,7 +139,7 @@ def _prepare(mesh):
     mesh = mesh.copy()
     area = np.asarray(mesh.area_faces)
     if not np.all(area > 0):
-        mesh.updateface_count(area > 0)
+        mesh.update_faces(area > 0)
     if len(mesh.faces):
         trimesh.repair.fix_inversion(mesh)
     return mesh
