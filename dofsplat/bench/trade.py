@@ -354,7 +354,7 @@ def trade_figure(result: dict[str, Any]) -> Any:
     return fig
 
 
-#: View-time axes spanning at most this many decades get 1-2-5 ticks, wider ones decades.
+#: Frame-time axes spanning at most this many decades get 1-2-5 ticks, wider ones decades.
 TICKS_125_DECADES = 2.5
 
 

@@ -19,16 +19,16 @@ ignored. Only the properties read are checked (NaN/Inf, overflowing log-scales, 
 quaternions), each bad value reported as the first bad row with its field.
 """
 
-import struct
 from pathlib import Path
 
 import numpy as np
-from plyfile import PlyData, PlyElement, PlyElementParseError, PlyParseError
+from plyfile import PlyData, PlyElement
 from scipy.special import logit
 
 from dofsplat.captures import Capture
 from dofsplat.captures.checks import CaptureRows
 from dofsplat.errors import DofsplatError, input_error
+from dofsplat.surfels.ply import MESH_ELEMENTS, read_ply, read_ply_header
 
 POSITION_FIELDS = ("x", "y", "z")
 #: Written as zeros, as the reference writes them: 3DGS has no normals.
@@ -42,46 +42,12 @@ PLY_LAYOUTS = tuple(SCALE_FIELDS)
 #: Vertex properties that only a capture has (any one makes a PLY a capture for the dispatcher;
 #: ``packed_position`` marks the PlayCanvas/SuperSplat compressed layout, refused with a note).
 CAPTURE_MARKERS = frozenset({"f_dc_0", "opacity", "scale_0", "rot_0", "packed_position"})
-#: Elements that make a PLY a mesh (dofsplat.io's dispatcher reads those with trimesh).
-MESH_ELEMENTS = ("face", "tristrips")
-#: How far detection reads for ``end_header`` (a 3DGS header is about 1.5 KB).
-HEADER_LIMIT = 1 << 20
 #: Opacities written as logits are kept this far inside (0, 1): logit(0) and logit(1) are
 #: infinite. 1e-7 is below float32's step just under 1, so the opacity reads back unchanged.
 OPACITY_MARGIN = 1e-7
-#: What plyfile and the OS raise on unreadable, truncated or malformed files.
-_READ_ERRORS = (PlyParseError, struct.error, ValueError, IndexError, EOFError, OSError,
-                UnicodeDecodeError, TypeError, KeyError, MemoryError)
 
 
 # --- detection -------------------------------------------------------------------------------
-
-
-def _header_elements(path: Path) -> dict[str, list[str]] | None:
-    """Element name -> property names from a PLY header, or None for a file that is not one.
-    Reads the header only (detection must not parse a million rows twice)."""
-    try:
-        with open(path, "rb") as f:
-            if f.readline(16).rstrip(b"\r\n") != b"ply":
-                return None
-            elements: dict[str, list[str]] = {}
-            properties: list[str] | None = None
-            while f.tell() < HEADER_LIMIT:
-                line = f.readline(4096)
-                if not line:
-                    return None
-                words = line.decode("ascii", "replace").split()
-                if not words:
-                    continue
-                if words[0] == "end_header":
-                    return elements
-                if words[0] == "element" and len(words) >= 2:
-                    properties = elements.setdefault(words[1], [])
-                elif words[0] == "property" and properties is not None and len(words) >= 3:
-                    properties.append(words[-1])
-    except OSError:
-        return None
-    return None
 
 
 def is_capture_ply(path: str | Path) -> bool:
@@ -89,28 +55,13 @@ def is_capture_ply(path: str | Path) -> bool:
     the reader refuses by name) rather than surfels or a mesh: its ``vertex`` element has a
     property only captures have (f_dc_0, opacity, scale_0, rot_0). False for anything
     unreadable: the surfel reader then gives its own error."""
-    elements = _header_elements(Path(path))
+    elements = read_ply_header(Path(path))
     if elements is None or any(mesh in elements for mesh in MESH_ELEMENTS):
         return False
     return not CAPTURE_MARKERS.isdisjoint(elements.get("vertex", ()))
 
 
 # --- reading ---------------------------------------------------------------------------------
-
-
-def _load(path: Path) -> PlyData:
-    """Parse the file, turning every way it can fail into one DofsplatError."""
-    try:
-        # Memory-mapped (copy-on-write): plyfile's other binary reader loops over rows in
-        # Python; the size is checked up front, so a file cut short fails here.
-        return PlyData.read(str(path), mmap="c")
-    except PlyElementParseError as err:
-        field = err.prop.name if err.prop is not None else None
-        raise input_error(path, f"truncated or malformed PLY data ({err.message})",
-                          row=err.row, field=field) from err
-    except _READ_ERRORS as err:
-        cause = str(err) or type(err).__name__
-        raise input_error(path, f"not a readable PLY file ({type(err).__name__}: {cause})") from err
 
 
 def _rest_count(path: Path, names: set[str]) -> int:
@@ -138,7 +89,7 @@ def read_capture_ply(path: Path) -> Capture:
     zero quaternions."""
     if path.stat().st_size == 0:  # plyfile would only say that the header does not parse
         raise input_error(path, "empty file: no splats")
-    ply = _load(path)
+    ply = read_ply(path)
     if "vertex" not in [el.name for el in ply.elements]:
         raise input_error(path, "no 'vertex' element: not a capture PLY", field="vertex")
     data = ply["vertex"].data

@@ -61,10 +61,12 @@ def model_kind(path: str | os.PathLike) -> str:
 
 
 def _ply_is_mesh(path: Path) -> bool:
-    from dofsplat.surfels.ply import MESH_ELEMENTS, read_ply
+    from dofsplat.surfels.ply import MESH_ELEMENTS, read_ply, read_ply_header
 
-    ply = read_ply(path)  # plyfile, memory-mapped; a one-line error for unreadable files
-    return any(el.name in MESH_ELEMENTS for el in ply.elements)
+    # The header alone says it; a file without a readable header gets plyfile's one-line error.
+    elements = read_ply_header(path)
+    names = elements if elements is not None else [el.name for el in read_ply(path).elements]
+    return any(name in MESH_ELEMENTS for name in names)
 
 
 def read_model(

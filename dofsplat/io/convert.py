@@ -49,7 +49,7 @@ def convert(source: str | Path, output: str | Path, *, samples: int | None = Non
     surfels = read_model(source, samples=samples, sampling=sampling, seed=seed)
     seconds = time.perf_counter() - start
     write_surfel_ply(output, surfels, binary=binary)
-    return {"surfels": len(surfels), "kind": model_kind(source), "seconds": seconds}
+    return {"surfels": len(surfels), "kind": kind, "seconds": seconds}
 
 
 def cmd_convert(args: argparse.Namespace) -> int:

@@ -22,7 +22,7 @@ import struct
 from pathlib import Path
 
 import numpy as np
-from plyfile import PlyData, PlyElement, PlyParseError
+from plyfile import PlyData, PlyElement, PlyElementParseError, PlyParseError
 
 from dofsplat.atomic import atomic_output
 from dofsplat.colour import DEFAULT_GREY, srgb_to_linear
@@ -41,6 +41,8 @@ from dofsplat.surfels.estimate import (
 ESTIMATE_NEIGHBOURS = 16
 #: Elements that make a PLY file a mesh rather than a point set (dofsplat.io reads those).
 MESH_ELEMENTS = ("face", "tristrips")
+#: How far detection reads for ``end_header`` (a 3DGS header is about 1.5 KB).
+HEADER_LIMIT = 1 << 20
 #: What plyfile and the OS raise on unreadable, truncated or malformed files.
 _READ_ERRORS = (
     PlyParseError,
@@ -70,9 +72,41 @@ def read_ply(path: Path) -> PlyData:
         # Python (13 s per million vertices). It still checks the file size up front, so a
         # truncated file fails here; the columns are copied out before the map is dropped.
         return PlyData.read(str(path), mmap="c")
+    except PlyElementParseError as err:  # a bad value or a file cut short: its row and field
+        field = err.prop.name if err.prop is not None else None
+        raise input_error(path, "not a readable PLY file: truncated or malformed data "
+                          f"({err.message})", row=err.row, field=field) from err
     except _READ_ERRORS as err:
         cause = str(err) or type(err).__name__
         raise input_error(path, f"not a readable PLY file ({type(err).__name__}: {cause})") from err
+
+
+def read_ply_header(path: Path) -> dict[str, list[str]] | None:
+    """Element name -> property names from a PLY header, or None for a file that is not one.
+    Reads the header only: what kind of model a file holds (mesh, surfels, capture) is decided
+    without parsing its rows."""
+    try:
+        with open(path, "rb") as f:
+            if f.readline(16).rstrip(b"\r\n") != b"ply":
+                return None
+            elements: dict[str, list[str]] = {}
+            properties: list[str] | None = None
+            while f.tell() < HEADER_LIMIT:
+                line = f.readline(4096)
+                if not line:
+                    return None
+                words = line.decode("ascii", "replace").split()
+                if not words:
+                    continue
+                if words[0] == "end_header":
+                    return elements
+                if words[0] == "element" and len(words) >= 2:
+                    properties = elements.setdefault(words[1], [])
+                elif words[0] == "property" and properties is not None and len(words) >= 3:
+                    properties.append(words[-1])
+    except OSError:
+        return None
+    return None
 
 
 def _vertex_data(path: Path, ply: PlyData) -> np.ndarray:
