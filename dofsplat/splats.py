@@ -18,6 +18,7 @@ import numpy as np
 
 from dofsplat.captures import Capture
 from dofsplat.captures.rotation import quaternion_to_matrix
+from dofsplat.captures.sh import padded_sh
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.lod import Hierarchy, load_or_build
 from dofsplat.scene import Model, Scene
@@ -148,7 +149,7 @@ def _capture_set(scene: Scene, captures: list[Capture], anchor: np.ndarray) -> S
     """The records of a scene of captures, their coefficients padded with zeros (which add
     nothing) to the highest degree among them."""
     count = max(c.sh.shape[1] for c in captures)
-    sh = [np.pad(c.sh, ((0, 0), (0, count - c.sh.shape[1]), (0, 0))) for c in captures]
+    sh = [padded_sh(c.sh, count) for c in captures]
     parts, ranges, first = [], [], 0
     for model in scene.models:
         parts.append(capture_splats(model.capture, anchor, model.opacity))

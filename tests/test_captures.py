@@ -516,3 +516,14 @@ def test_transform_turns_geometry_and_view_dependent_colour():
     np.testing.assert_allclose(after, before, atol=2e-6)  # the coefficients are float32
     with pytest.raises(ValueError, match="proper rotation"):
         transform_capture(capture, np.diag([1.0, 1.0, -1.0]))
+
+
+def test_an_unturned_capture_keeps_its_rotations_and_colours_exactly():
+    """No rotation (a model placed by scale and translation alone): the quaternions and SH
+    coefficients are the file's, bit for bit (no fit, no round trip through matrices)."""
+    capture = random_capture(50, 2, seed=4)
+    placed = transform_capture(capture, np.eye(3), scale=2.0, translate=(0.5, 0.0, -1.0))
+    assert np.array_equal(placed.rotation, capture.rotation)
+    assert np.array_equal(placed.sh, capture.sh) and placed.sh is not capture.sh
+    np.testing.assert_allclose(placed.position, 2.0 * capture.position + (0.5, 0.0, -1.0))
+    np.testing.assert_allclose(placed.scale, 2.0 * capture.scale)

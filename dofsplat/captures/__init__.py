@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dofsplat.captures.rotation import quaternion_to_matrix
-from dofsplat.captures.sh import MAX_SH_DEGREE, sh_coefficient_count, sh_degree
+from dofsplat.captures.sh import MAX_SH_DEGREE, padded_sh, sh_coefficient_count, sh_degree
 from dofsplat.colour import srgb_to_linear
 
 #: Where a capture came from: a 3DGS PLY (three scales), a 2DGS PLY (two; flat discs) or an
@@ -86,7 +86,7 @@ class Capture:
             raise ValueError(f"captures of different kinds ({' '.join(sorted(kinds))}) render "
                              "differently and cannot be one capture")
         count = sh_coefficient_count(max(p.degree for p in parts))
-        sh = [np.pad(p.sh, ((0, 0), (0, count - p.sh.shape[1]), (0, 0))) for p in parts]
+        sh = [padded_sh(p.sh, count) for p in parts]
         return Capture(
             np.concatenate([p.position for p in parts]),
             np.concatenate([p.scale for p in parts]),

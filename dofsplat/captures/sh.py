@@ -37,6 +37,14 @@ def sh_coefficient_count(degree: int) -> int:
     return (degree + 1) ** 2
 
 
+def padded_sh(sh: np.ndarray, count: int) -> np.ndarray:
+    """(N, K, 3) coefficients padded with zero ones (which add nothing) to ``count`` per
+    channel; ``sh`` itself, not a copy, where it has them already."""
+    if sh.shape[1] == count:
+        return sh
+    return np.pad(sh, ((0, 0), (0, count - sh.shape[1]), (0, 0)))
+
+
 def sh_degree(count: int) -> int:
     """The degree whose (degree + 1)² is ``count``; a ValueError for a count that is none."""
     for degree in range(MAX_SH_DEGREE + 1):

@@ -56,6 +56,10 @@ def transform_capture(capture: Capture, rotation: np.ndarray, scale: float = 1.0
     if not scale > 0:
         raise ValueError(f"scale must be > 0, not {scale}")
     position = (capture.position * scale) @ r.T + np.asarray(translate, np.float64)
-    axes = r @ quaternion_to_matrix(capture.rotation)
-    return Capture(position, capture.scale * scale, matrix_to_quaternion(axes),
-                   capture.opacity.copy(), rotate_sh(capture.sh, r), capture.kind)
+    if np.array_equal(r, np.eye(3)):  # not turned (most models): no fit, no rounding
+        rotation, sh = capture.rotation.copy(), capture.sh.copy()
+    else:
+        rotation = matrix_to_quaternion(r @ quaternion_to_matrix(capture.rotation))
+        sh = rotate_sh(capture.sh, r)
+    return Capture(position, capture.scale * scale, rotation, capture.opacity.copy(), sh,
+                   capture.kind)
