@@ -11,7 +11,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from dofsplat.atomic import atomic_output
-from dofsplat.colour import linear_to_srgb
+from dofsplat.colour import linear_to_srgb, srgb_to_linear
 from dofsplat.errors import DofsplatError
 from dofsplat.output_paths import check_writable
 
@@ -57,5 +57,5 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         raise DofsplatError(f"{path}: cannot read image: {buf.geterror()}")
     pixels = buf.get_pixels(oiio.FLOAT)
     if Path(path).suffix.lower() == ".png":
-        pixels = np.where(pixels <= 0.04045, pixels / 12.92, ((pixels + 0.055) / 1.055) ** 2.4)
+        pixels = srgb_to_linear(pixels)
     return pixels.astype(np.float32)

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dofsplat.atomic import atomic_output
+
 REPO = Path(__file__).resolve().parents[1]
 _memo: dict[str, np.ndarray] = {}
 #: Hits and misses of this run, by where the truth came from (for the suite's timing report).
@@ -80,8 +82,8 @@ def accum_truth(renderer, scene, samples: int) -> np.ndarray:
         counts["rendered"] += 1
         if path is not None:
             folder.mkdir(parents=True, exist_ok=True)
-            partial = path.with_suffix(f".{os.getpid()}.partial.npy")
-            np.save(partial, image)
-            partial.replace(path)  # atomic: a killed run leaves no half file
+            # atomic: a killed run leaves no half file (the suffix keeps np.save's name as is)
+            with atomic_output(path, suffix=".npy") as tmp:
+                np.save(tmp, image)
     _memo[key] = image
     return image.copy()

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from dofsplat.bench.common import aperture_for_coc, log, machine_info, time_frames, write_json
 from dofsplat.bench.metrics import psnr
+from dofsplat.bench.scale import peak_rss_mib
 from dofsplat.scene.camera import Camera, Lens
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,14 +38,6 @@ BIG_SIZE = (1280, 720)
 BAND_COVERAGE = (0.05, 0.95)
 #: Frames timed per point at most, and the time budget of each point (s).
 REPEATS, BUDGET_S = 5, 20.0
-
-
-def peak_memory_mb() -> float:
-    """This process's peak resident memory (VmHWM), MB."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def quality(renderer, width: int, height: int) -> list[dict]:
@@ -86,12 +79,12 @@ def scale(renderer, splats: int) -> list[dict]:
             dataclasses.replace(pinhole, lens=Lens(focus_distance=3.02)), coc),
             focus_distance=3.02)
         t = time_frames(renderer, dataclasses.replace(pinhole, lens=lens), REPEATS, BUDGET_S)
+        peak = peak_rss_mib()  # VmHWM, MiB (the key has always said "mb")
         rows.append({"splats": len(capture), "coc_px": coc, "frame_ms": t.frame_ms,
                      "sort_ms": t.stats["sort_ms"], "drawn": t.stats["splats"],
-                     "peak_memory_mb": peak_memory_mb()})
+                     "peak_memory_mb": peak})
         log(f"{len(capture)} splats {BIG_SIZE[0]}x{BIG_SIZE[1]} CoC {coc:g} px: "
-            f"{t.frame_ms:.0f} ms (sort {t.stats['sort_ms']:.0f} ms), "
-            f"VmHWM {peak_memory_mb():.0f} MB")
+            f"{t.frame_ms:.0f} ms (sort {t.stats['sort_ms']:.0f} ms), VmHWM {peak:.0f} MiB")
     return rows
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from dofsplat import progress
 from dofsplat.constants import EMPTY_COVERAGE, LAYERS_PER_PASS
 from dofsplat.errors import DofsplatError
-from dofsplat.gl.alpha import AlphaPass
+from dofsplat.gl.alpha import AlphaPass, AlphaTarget
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
@@ -185,6 +185,14 @@ class Renderer:
         texture, layers = self._render_view(scene, view)
         return np.flipud(read_texture(texture)), layers
 
+    def _first_target(self, view: View) -> LayerTarget | AlphaTarget:
+        """The target of the view rendered last whose sums give its nearest surface's depth (and
+        the postfilter's): its first layer, or the alpha pass's depth target, which reads as one
+        (``AlphaTarget.depth_opacity_range``)."""
+        if view.alpha_compositing:
+            return self._alpha_pass.target((view.width, view.height))
+        return self._targets[0]
+
     @on_own_context
     def view_depth(self, scene: Scene, view: View) -> np.ndarray:
         """(H, W) view depth of the nearest surface in one view, rows top to bottom, NaN where
@@ -192,12 +200,9 @@ class Renderer:
         opacity-weighted mean depth of the splats composited there."""
         _, layers = self._render_view(scene, view)
         shape = (view.height, view.width)
-        if view.alpha_compositing:
-            sums = read_texture(self._alpha_pass.target((view.width, view.height)).depth)
-        elif layers:
-            sums = read_texture(self._targets[0].depth_opacity_range)
-        else:
+        if not layers:
             return np.full(shape, np.nan)
+        sums = read_texture(self._first_target(view).depth_opacity_range)
         depth_sum, weight = sums[..., 0].astype(np.float64), sums[..., 3].astype(np.float64)
         depth = np.divide(depth_sum, weight, out=np.full(shape, np.nan),
                           where=weight > EMPTY_COVERAGE)
@@ -289,9 +294,8 @@ class Renderer:
             if self._postfilter_pass is None:
                 self._postfilter_pass = PostfilterPass(self.ctx)
             if layers:  # an empty view is the background, which a blur leaves as it is
-                depth = (self._alpha_pass.target((views[0].width, views[0].height))
-                         if views[0].alpha_compositing else self._targets[0])
-                tex = self._postfilter_pass.run(tex, depth, views[0], scene.lens)
+                tex = self._postfilter_pass.run(tex, self._first_target(views[0]), views[0],
+                                                scene.lens)
             return np.flipud(read_texture(tex)).copy(), layers
         if len(views) == 1:
             image, layers = self.render_view(scene, views[0])

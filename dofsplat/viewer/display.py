@@ -10,7 +10,9 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from dofsplat.colour import srgb_to_linear
 from dofsplat.image_io import write_image
+from dofsplat.viewer.overlays import with_alpha
 
 _VERTEX = """
 #version 430 core
@@ -86,7 +88,4 @@ def read_window(ctx: moderngl.Context, size: tuple[int, int]) -> np.ndarray:
 def write_window_image(path: str | Path, pixels: np.ndarray) -> Path:
     """Write a window read-back (sRGB 8-bit): PNG keeps the 8-bit values exactly, EXR gets them
     decoded to linear (alpha 1)."""
-    v = pixels.astype(np.float64) / 255.0
-    linear = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
-    rgba = np.concatenate([linear, np.ones((*linear.shape[:2], 1))], axis=2)
-    return write_image(path, rgba.astype(np.float32))
+    return write_image(path, with_alpha(srgb_to_linear(pixels / 255.0)))
