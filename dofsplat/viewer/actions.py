@@ -10,7 +10,7 @@ import glfw
 import numpy as np
 
 from dofsplat.errors import DofsplatError
-from dofsplat.image_io import check_output_path, write_image
+from dofsplat.image_io import write_image
 from dofsplat.scene import Scene
 from dofsplat.viewer.keyframes import FRAMES_BETWEEN, differing_settings, write_spec
 from dofsplat.viewer.opening import open_file
@@ -62,7 +62,7 @@ class Actions:
 
     def _write(self, path: Path, image: np.ndarray) -> Path | None:
         try:
-            write_image(check_output_path(path), image)
+            write_image(path, image)
         except DofsplatError as err:
             self.message = str(err)
             return None

@@ -204,9 +204,10 @@ class Viewer(InputHandlers, Actions):
         click to focus)."""
         return self.depths.cached(self.view_scene())
 
-    def coc_map(self) -> np.ndarray | None:
-        """The signed CoC (px) of each pixel of the current view (see ``depth_map``)."""
-        scene = self.view_scene()
+    def coc_map(self, scene: Scene | None = None) -> np.ndarray | None:
+        """The signed CoC (px) of each pixel of ``scene`` (default: the current view; see
+        ``depth_map``)."""
+        scene = scene or self.view_scene()
         depth = self.depths.cached(scene)
         return None if depth is None else signed_coc_px(depth, scene.camera, scene.lens)
 
@@ -241,13 +242,13 @@ class Viewer(InputHandlers, Actions):
                 rgb = overlays.split(frames.fast[..., :3], frames.truth[..., :3],
                                      frames.fast.shape[1] // 2)
             shown = overlays.with_alpha(rgb)
-        coc = self.coc_map() if self.overlay != "none" else None
+        coc = self.coc_map(scene) if self.overlay != "none" else None
         if coc is None:
             return shown
-        if shown.shape[:2] != coc.shape:
-            shown = overlays.upscaled(shown, (coc.shape[1], coc.shape[0]))
         if self.overlay == "coc":
             return overlays.with_alpha(overlays.coc_colours(coc, self.coc_scale_px))
+        if shown.shape[:2] != coc.shape:
+            shown = overlays.upscaled(shown, (coc.shape[1], coc.shape[0]))
         return overlays.with_alpha(overlays.peaking(shown, coc, self.peaking_px))
 
     def _idle_for(self) -> float | None:

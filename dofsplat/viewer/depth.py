@@ -2,7 +2,6 @@
 overlays: the pinhole view's (the same view without lens blur; ``Renderer.view_depth``), kept
 while the camera stays where it is (the lens does not move the surfaces)."""
 
-import dataclasses
 
 import numpy as np
 
@@ -16,8 +15,7 @@ PICK_RADIUS_PX = 2
 
 def depth_map(renderer: Renderer, scene: Scene) -> np.ndarray:
     """(H, W) view depth of the nearest surface (rows top down), NaN where there is none."""
-    pinhole = apply_overrides(scene, aperture_radius=0.0)
-    pinhole = dataclasses.replace(pinhole, render=dataclasses.replace(pinhole.render, layers=1))
+    pinhole = apply_overrides(scene, aperture_radius=0.0, layers=1)
     view = renderer.views(pinhole, "postfilter")[0]  # the pinhole centre view
     return renderer.view_depth(pinhole, view)
 

@@ -12,7 +12,6 @@ With method ``accum`` the lens-sample views are averaged in an order that spread
 samples over the lens: after all of them the image is the one ``render(method="accum")`` gives.
 """
 
-import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -27,6 +26,7 @@ from dofsplat.viewer.interaction import (
     LEVELS,
     LevelTimes,
     choose_level,
+    fast_scene,
     level_scene,
 )
 
@@ -79,13 +79,6 @@ class Accumulation:
 
 def view_key(scene: Scene) -> tuple:
     return (scene.camera, scene.lens, scene.render)
-
-
-def fast_scene(scene: Scene) -> Scene:
-    """The scene rendered by the fast method: its own, or "splat" in place of "accum"."""
-    if scene.render.method != "accum":
-        return scene
-    return dataclasses.replace(scene, render=dataclasses.replace(scene.render, method="splat"))
 
 
 class FrameSource:

@@ -80,6 +80,13 @@ def choose_level(times_ms: list[float | None], target_ms: float,
     return len(levels) - 1
 
 
+def fast_scene(scene: Scene) -> Scene:
+    """The scene rendered by the fast method: its own, or "splat" in place of "accum"."""
+    if scene.render.method != "accum":
+        return scene
+    return dataclasses.replace(scene, render=dataclasses.replace(scene.render, method="splat"))
+
+
 def level_scene(scene: Scene, level: Level) -> Scene:
     """``scene`` as an interaction frame at ``level`` renders it: the camera's size scaled
     (at least 1 px), the level's layers, LOD footprint and bias (never finer than the scene's
@@ -93,14 +100,10 @@ def level_scene(scene: Scene, level: Level) -> Scene:
         changes["lod_footprint_px"] = max(level.lod_footprint_px, scene.render.lod_footprint_px)
     if level.lod_bias is not None:
         changes["lod_bias"] = max(level.lod_bias, scene.render.lod_bias)
-    if scene.render.method == "accum":
-        changes["method"] = "splat"
-    scaled = apply_overrides(scene, **changes)
     if level.layers is not None and (scene.render.layers is None
                                      or level.layers < scene.render.layers):
-        scaled = dataclasses.replace(scaled, render=dataclasses.replace(scaled.render,
-                                                                        layers=level.layers))
-    return scaled
+        changes["layers"] = level.layers
+    return apply_overrides(fast_scene(scene), **changes)
 
 
 class LevelTimes:
