@@ -183,6 +183,9 @@ class FrameSource:
             self.psnr = psnr(self.fast, self.truth)
             return
         self.image = self.shown = mean
-        self.stats = self.renderer.render_stats(scene, "accum", acc.frames, ms, acc.layers)
+        if acc.count == 1:  # what the samples share (max CoC over every surfel) is found once
+            self.stats = self.renderer.render_stats(scene, "accum", acc.frames, ms, acc.layers)
+        else:
+            self.stats = {**self.stats, "frame_ms": ms, "layers": acc.layers}
         if acc.count == 1:  # an interaction frame renders one view (of "splat") too
             self.times.add(0, ms)
