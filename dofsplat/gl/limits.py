@@ -32,6 +32,9 @@ POSTFILTER_BYTES = 8 + 16
 HOST_BYTES = 80
 #: The float64 RGBA sum of the lens-sample views (method accum).
 ACCUM_SUM_BYTES = 32
+#: Alpha compositing's two RGBA32F targets (colour and opacity; the opacity-weighted depth), in
+#: place of the layers (dofsplat.gl.alpha.AlphaTarget).
+ALPHA_TARGET_BYTES = 16 + 16
 MEMINFO = Path("/proc/meminfo")
 
 
@@ -41,9 +44,11 @@ def layer_bytes(precision: str) -> int:
 
 
 def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
-                       method: str) -> int:
-    """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated)."""
-    per_pixel = layers * layer_bytes(precision) + RESOLVE_BYTES + HOST_BYTES
+                       method: str, alpha_compositing: bool = False) -> int:
+    """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated); an
+    alpha-composited one (captures) peels no layers but holds the alpha pass's targets."""
+    views = ALPHA_TARGET_BYTES if alpha_compositing else layers * layer_bytes(precision)
+    per_pixel = views + RESOLVE_BYTES + HOST_BYTES
     if method == "postfilter":
         per_pixel += POSTFILTER_BYTES
     if method == "accum":
@@ -106,8 +111,10 @@ def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str,
     machine can hold. ``resident_bytes``: of the memory the frame needs, what its renderer holds
     already (targets made for an earlier view), which the available memory no longer counts."""
     width, height = scene.camera.width, scene.camera.height
-    needed = frame_memory_bytes(width, height, layers_at_most(scene, method),
-                                scene.render.accumulation_precision, method) - resident_bytes
+    alpha = scene.compositing() == "alpha"
+    layers = 0 if alpha else layers_at_most(scene, method)
+    needed = frame_memory_bytes(width, height, layers, scene.render.accumulation_precision,
+                                method, alpha) - resident_bytes
     reason = size_limit_error(width, height, ctx.info) or memory_error(
         needed, available_memory_bytes())
     if reason is not None:
