@@ -19,7 +19,7 @@ import numpy as np
 from dofsplat.captures import Capture
 from dofsplat.captures.files import write_capture
 from dofsplat.captures.rotation import matrix_to_quaternion
-from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
+from dofsplat.captures.sh import display_to_dc
 from dofsplat.colour import linear_to_srgb
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
@@ -144,7 +144,7 @@ def make_sample_capture(seed: int = SAMPLE_SEED, splats: int = SAMPLE_SPLATS) ->
     # Colour: C0·sh_0 + 0.5 is the base; sh_1..3 = SHEEN·(n_y, −n_z, n_x) make the degree-1 term
     # −C1·SHEEN·(d·n) for a view direction d: +C1·SHEEN head-on (d = −n), 0 edge-on.
     sh = np.zeros((n, 4, 3))
-    sh[:, 0] = (base_color - SH_COLOR_OFFSET) / SH_C0
+    sh[:, 0] = display_to_dc(base_color)
     sheen = np.asarray(SHEEN)
     for k, component in ((1, normal[:, 1]), (2, -normal[:, 2]), (3, normal[:, 0])):
         sh[:, k] = component[:, None] * sheen
@@ -178,7 +178,7 @@ def flat_capture(surfels: Surfels) -> Capture:
     normal = surfels.normal.astype(np.float64)
     t1, t2 = tangent_frame(surfels.normal)
     sigma = SIGMA_PER_RADIUS * surfels.radius.astype(np.float64)
-    sh = ((linear_to_srgb(surfels.color.astype(np.float64)) - SH_COLOR_OFFSET) / SH_C0)[:, None]
+    sh = display_to_dc(linear_to_srgb(surfels.color.astype(np.float64)))[:, None]
     return Capture(surfels.position, np.stack([sigma, sigma, FLAT_RATIO * sigma], axis=1),
                    matrix_to_quaternion(np.stack([t1, t2, normal], axis=2)), surfels.alpha, sh,
                    "3dgs")

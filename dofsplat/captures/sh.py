@@ -37,6 +37,17 @@ def sh_coefficient_count(degree: int) -> int:
     return (degree + 1) ** 2
 
 
+def display_to_dc(display: np.ndarray) -> np.ndarray:
+    """The degree-0 coefficients whose colour is ``display`` from every direction (the inverse
+    of :func:`dc_to_display`)."""
+    return (np.asarray(display, np.float64) - SH_COLOR_OFFSET) / SH_C0
+
+
+def dc_to_display(dc: np.ndarray) -> np.ndarray:
+    """The view-independent display colour of degree-0 coefficients."""
+    return SH_COLOR_OFFSET + SH_C0 * np.asarray(dc, np.float64)
+
+
 def padded_sh(sh: np.ndarray, count: int) -> np.ndarray:
     """(N, K, 3) coefficients padded with zero ones (which add nothing) to ``count`` per
     channel; ``sh`` itself, not a copy, where it has them already."""

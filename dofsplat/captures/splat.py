@@ -19,7 +19,7 @@ import numpy as np
 
 from dofsplat.captures import Capture
 from dofsplat.captures.checks import CaptureRows
-from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
+from dofsplat.captures.sh import dc_to_display, display_to_dc
 from dofsplat.errors import input_error
 
 SPLAT_SUFFIX = ".splat"
@@ -59,7 +59,7 @@ def read_splat(path: Path) -> Capture:
         "rotation", (records["rotation"].astype(np.float64) - 128) * QUATERNION_STEP)
     bad.raise_if_any()
     rgba = records["color"].astype(np.float64) * COLOR_STEP
-    sh = ((rgba[:, :3] - SH_COLOR_OFFSET) / SH_C0)[:, None, :]
+    sh = display_to_dc(rgba[:, :3])[:, None, :]
     return Capture(position, scale, rotation, rgba[:, 3], sh, "splat")
 
 
@@ -76,7 +76,7 @@ def splat_records(capture: Capture) -> np.ndarray:
     with np.errstate(over="ignore"):  # what float32 cannot hold is refused by the caller
         records["position"] = capture.position
         records["scale"] = capture.scale
-    color = SH_COLOR_OFFSET + SH_C0 * capture.sh[:, 0, :].astype(np.float64)
+    color = dc_to_display(capture.sh[:, 0, :])
     records["color"][:, :3] = _to_bytes(color, COLOR_STEP)
     records["color"][:, 3] = _to_bytes(capture.opacity, COLOR_STEP)
     records["rotation"] = _to_bytes(capture.rotation + 1, QUATERNION_STEP)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dofsplat.errors import DofsplatError, input_error
+from dofsplat.surfels.ply import read_ply
 
 try:  # the optional "io" extra, with the submodules mesh.py and mesh_colours.py use
     import trimesh
@@ -68,12 +69,7 @@ def face_count(geometry) -> int:
 
 def _tristrip_mesh(path: Path):
     """A Trimesh from a PLY's ``vertex`` and ``tristrips`` elements, or None without strips."""
-    from plyfile import PlyData
-
-    try:
-        ply = PlyData.read(str(path), mmap="c")
-    except Exception as err:
-        raise input_error(path, f"not a readable PLY file ({type(err).__name__}: {err})") from err
+    ply = read_ply(path)  # plyfile, memory-mapped; a one-line error for unreadable files
     names = [el.name for el in ply.elements]
     if "tristrips" not in names or "vertex" not in names:
         return None

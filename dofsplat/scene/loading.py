@@ -18,7 +18,7 @@ import numpy as np
 
 from dofsplat.captures import Capture
 from dofsplat.captures.files import read_capture
-from dofsplat.captures.sh import SH_C0, SH_COLOR_OFFSET
+from dofsplat.captures.sh import display_to_dc
 from dofsplat.captures.transform import transform_capture
 from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError, input_error, warn
@@ -225,7 +225,7 @@ def _flat_colour(capture: Capture, color: tuple[float, float, float]) -> Capture
     """The capture with one view-independent colour, ``color`` (linear RGB): the degree-0
     coefficients of its display value, the higher degrees zero."""
     sh = np.zeros_like(capture.sh)
-    sh[:, 0] = (linear_to_srgb(np.asarray(color, np.float64)) - SH_COLOR_OFFSET) / SH_C0
+    sh[:, 0] = display_to_dc(linear_to_srgb(np.asarray(color, np.float64)))
     return Capture(capture.position, capture.scale, capture.rotation, capture.opacity, sh,
                    capture.kind)
 
