@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import moderngl
 
 from dofsplat.constants import DISC_PROFILE_UNIT
-from dofsplat.gl.geometry import SplatGeometry
+from dofsplat.gl.passes import SetupPass
 from dofsplat.gl.shaders import load_program, set_uniforms
 
 
@@ -44,7 +44,7 @@ class AlphaPass:
     def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
         self.ctx = ctx
         self.disc_profile = disc_profile
-        self.program = load_program(ctx, vertex="splat.vert", geometry="splat.geom",
+        self.program = load_program(ctx, vertex="splat_quad.vert",
                                     fragment="alpha_composite.frag")
         self.background = load_program(ctx, vertex="fullscreen.vert",
                                        fragment="alpha_background.frag")
@@ -60,9 +60,9 @@ class AlphaPass:
             self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
         return self._targets[size]
 
-    def run(self, geometry: SplatGeometry, frame_values: dict, count: int,
-            size: tuple[int, int], background) -> AlphaTarget:
-        """Composite the first ``count`` entries of the uploaded draw list (in that order)."""
+    def run(self, setup: SetupPass, frame_values: dict, size: tuple[int, int],
+            background) -> AlphaTarget:
+        """Composite the splats ``setup`` set up last, in their order (the sorted draw list)."""
         ctx = self.ctx
         target = self.target(size)
         target.fbo.use()
@@ -72,10 +72,7 @@ class AlphaPass:
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
-        set_uniforms(self.program, {**frame_values, "disc_profile_table": DISC_PROFILE_UNIT})
-        geometry.bind_sh(self.program)
-        if count:
-            geometry.vertex_array(self.program, 0).render(moderngl.POINTS, vertices=count)
+        setup.draw_quads(self.program, {**frame_values, "disc_profile_table": DISC_PROFILE_UNIT})
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
         ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
         set_uniforms(self.background, {"background": tuple(float(c) for c in background)})

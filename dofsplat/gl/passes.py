@@ -4,6 +4,7 @@ accumulation_pass, resolve -> resolve_pass; the alpha composite of captures is i
 ``dofsplat.gl.alpha``)."""
 
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import moderngl
 import numpy as np
@@ -16,21 +17,26 @@ from dofsplat.constants import (
 from dofsplat.disc_profile import disc_profile_table
 from dofsplat.gl.geometry import MAX_BUFFER_BYTES, SplatGeometry
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.scene import Model
 from dofsplat.screen_splats import (
     FRAGMENT_INPUTS,
     QUAD_INPUTS,
     SETUP_FLOATS,
     SETUP_OUTPUTS,
+    Material,
     ScreenSplats,
     model_material,
 )
 from dofsplat.view import View
 
-#: splat.vert's output variable of each struct of setup outputs (shaders/screen_splat.glsl).
-SETUP_STRUCT_VARIABLES = {FRAGMENT_INPUTS: "vs_splat", QUAD_INPUTS: "vs_quad"}
+#: The setup pass's output variable of each struct of setup outputs (shaders/setup_compact.geom).
+SETUP_STRUCT_VARIABLES = {FRAGMENT_INPUTS: "setup_splat", QUAD_INPUTS: "setup_quad"}
 #: What the setup pass captures by transform feedback: every setup output, in ScreenSplats order.
 SETUP_VARYINGS = tuple(f"{SETUP_STRUCT_VARIABLES[o.struct]}.{o.name}" for o in SETUP_OUTPUTS)
+#: Bytes of one splat's row of setup outputs (float32, interleaved).
+SETUP_ROW_BYTES = 4 * SETUP_FLOATS
+#: Rows of one setup buffer: below MAX_BUFFER_BYTES, like the splat records (llvmpipe fetches
+#: attributes with 32-bit offsets), so a view of more splats sets them up into several.
+SETUP_ROWS_PER_BUFFER = MAX_BUFFER_BYTES // SETUP_ROW_BYTES
 
 
 def view_uniforms(view: View) -> dict[str, object]:
@@ -59,53 +65,116 @@ def view_uniforms(view: View) -> dict[str, object]:
     }
 
 
-def material_uniforms(model: Model) -> dict[str, object]:
-    """Uniform values of a model's Material (the uniforms are named as its fields)."""
-    return asdict(model_material(model))
+class SetupSpan(NamedTuple):
+    """Positions first .. first + count - 1 of the draw list (or of the records) set up with one
+    model's material."""
+
+    first: int
+    count: int
+    material: Material
 
 
-def draw_splats(program, geometry: SplatGeometry, frame_values: dict, ranges) -> None:
-    """Draw every model's share of the draw list with its material uniforms."""
-    set_uniforms(program, frame_values)
-    geometry.bind_sh(program)
-    for r in ranges:
-        if r.count:
-            set_uniforms(program, material_uniforms(r.model))
-            for chunk, first, count in geometry.pieces(r.first, r.count):
-                geometry.vertex_array(program, chunk).render(moderngl.POINTS, vertices=count,
-                                                             first=first)
+def model_spans(ranges) -> list[SetupSpan]:
+    """The spans of a draw list's (or a splat set's) model ranges."""
+    return [SetupSpan(r.first, r.count, model_material(r.model)) for r in ranges]
 
 
 class SetupPass:
-    """Runs the setup stage alone and captures its per-splat outputs (transform feedback)."""
+    """The setup stage (splat.vert) of one view, run once for every pass that draws its splats:
+    transform feedback writes each splat's row of setup outputs (SETUP_VARYINGS) into GPU
+    buffers, the culled splats compacted away (setup_compact.geom) in draw-list order. The
+    visibility, accumulation and alpha passes then draw one instanced quad per row
+    (``draw_quads``). The buffers are kept and grown across views."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.program = load_program(ctx, vertex="splat.vert", varyings=SETUP_VARYINGS)
+        self.program = load_program(ctx, vertex="splat.vert", geometry="setup_compact.geom",
+                                    varyings=SETUP_VARYINGS)
+        self.query = ctx.query(primitives=True)
         # Draw calls need a complete framebuffer bound, even with nothing rasterised.
         self.framebuffer = ctx.simple_framebuffer((1, 1))
+        self.buffers: list[moderngl.Buffer] = []
+        self.counts: list[int] = []  # rows the last run wrote into each buffer
+        self._arrays: dict[tuple[int, int], moderngl.VertexArray] = {}
 
-    def run(self, geometry: SplatGeometry, view: View, ranges) -> ScreenSplats:
-        row_bytes = SETUP_FLOATS * 4
-        # The captured outputs go through one buffer below MAX_BUFFER_BYTES, batch by batch.
-        per_batch = min(max(geometry.count, 1), MAX_BUFFER_BYTES // row_bytes)
-        out = self.ctx.buffer(reserve=per_batch * row_bytes)
-        rows = np.empty((geometry.count, SETUP_FLOATS), np.float32)
-        set_uniforms(self.program, view_uniforms(view))
+    def _reserve(self, rows: int) -> None:
+        """Buffers that hold at least ``rows`` rows (the ones there, when large enough)."""
+        capacity = sum(b.size for b in self.buffers) // SETUP_ROW_BYTES
+        if capacity >= rows and self.buffers:
+            return
+        self._release_buffers()
+        sizes = [min(SETUP_ROWS_PER_BUFFER, rows - start)
+                 for start in range(0, max(rows, 1), SETUP_ROWS_PER_BUFFER)]
+        self.buffers = [self.ctx.buffer(reserve=max(n, 1) * SETUP_ROW_BYTES) for n in sizes]
+
+    def run(self, geometry: SplatGeometry, view: View, spans: list[SetupSpan],
+            indexed: bool = True, keep_culled: bool = False) -> None:
+        """Set up the draw list's splats (``indexed``; else the records themselves) of each span
+        into the buffers, in order; ``keep_culled`` keeps a row for every splat."""
+        self._reserve(sum(s.count for s in spans))
+        self.counts = [0] * len(self.buffers)
+        set_uniforms(self.program, {**view_uniforms(view), "keep_culled": keep_culled})
         geometry.bind_sh(self.program)
         self.framebuffer.use()
-        for r in ranges:
-            set_uniforms(self.program, material_uniforms(r.model))
-            for chunk, first, count in geometry.pieces(r.first, r.count, indexed=False):
-                vao = geometry.vertex_array(self.program, chunk, indexed=False)
-                for start in range(first, first + count, per_batch):
-                    n = min(per_batch, first + count - start)
-                    vao.transform(out, moderngl.POINTS, vertices=n, first=start)
-                    row = geometry.record_bounds[chunk] + start
-                    rows[row:row + n] = np.frombuffer(out.read(size=n * row_bytes),
-                                                      np.float32).reshape(n, SETUP_FLOATS)
-        out.release()
-        return ScreenSplats.from_rows(rows)
+        target = 0
+        for span in spans:
+            set_uniforms(self.program, asdict(span.material))
+            for chunk, first, count in geometry.pieces(span.first, span.count, indexed):
+                vao = geometry.vertex_array(self.program, chunk, indexed)
+                start, end = first, first + count
+                while start < end:
+                    space = self.buffers[target].size // SETUP_ROW_BYTES - self.counts[target]
+                    if space == 0:
+                        target += 1
+                        continue
+                    n = min(space, end - start)
+                    with self.query:
+                        vao.transform(self.buffers[target], moderngl.POINTS, vertices=n,
+                                      first=start,
+                                      buffer_offset=self.counts[target] * SETUP_ROW_BYTES)
+                    self.counts[target] += self.query.primitives
+                    start += n
+
+    def read(self) -> ScreenSplats:
+        """The rows the last run wrote, in order."""
+        rows = [np.frombuffer(b.read(size=n * SETUP_ROW_BYTES), np.float32)
+                for b, n in zip(self.buffers, self.counts, strict=True) if n]
+        flat = np.concatenate(rows) if rows else np.empty(0, np.float32)
+        return ScreenSplats.from_rows(flat.reshape(-1, SETUP_FLOATS))
+
+    def draw_quads(self, program: moderngl.Program, frame_values: dict) -> None:
+        """Draw the quad of every row the last run wrote with ``program`` (splat_quad.vert)."""
+        set_uniforms(program, frame_values)
+        for k, count in enumerate(self.counts):
+            if count:
+                self._vertex_array(program, k).render(moderngl.TRIANGLE_STRIP, vertices=4,
+                                                      instances=count)
+
+    def _vertex_array(self, program: moderngl.Program, k: int) -> moderngl.VertexArray:
+        key = (id(program), k)
+        if key not in self._arrays:
+            # The setup outputs the program reads as attributes (in_ + the name), the others
+            # skipped: one instance per row.
+            layout, attributes = [], []
+            for output in SETUP_OUTPUTS:
+                name = f"in_{output.name}"
+                if name in program:
+                    layout.append(f"{output.width}f")
+                    attributes.append(name)
+                else:
+                    layout.append(f"{4 * output.width}x")
+            self._arrays[key] = self.ctx.vertex_array(
+                program, [(self.buffers[k], " ".join(layout) + "/i", *attributes)])
+        return self._arrays[key]
+
+    def _release_buffers(self) -> None:
+        for obj in (*self._arrays.values(), *self.buffers):
+            obj.release()
+        self._arrays, self.buffers, self.counts = {}, [], []
+
+    def release(self) -> None:
+        """Free the buffers (the program stays); the next run makes them again."""
+        self._release_buffers()
 
 
 @dataclass
@@ -191,14 +260,12 @@ class LayerPasses:
             if layers_per_pass:
                 defines["LAYERS_PER_PASS"] = layers_per_pass
             self.programs[key] = load_program(
-                self.ctx, vertex="splat.vert", geometry="splat.geom", fragment=fragment,
-                defines=defines,
+                self.ctx, vertex="splat_quad.vert", fragment=fragment, defines=defines,
             )
         return self.programs[key]
 
-    def visibility(self, target: LayerTarget, previous: LayerTarget | None,
-                   geometry: SplatGeometry, frame_values: dict, ranges,
-                   bound_by_discs_only: bool) -> int:
+    def visibility(self, target: LayerTarget, previous: LayerTarget | None, setup: SetupPass,
+                   frame_values: dict, bound_by_discs_only: bool) -> int:
         """Writes the layer's bound; returns the number of samples that passed (0: empty)."""
         ctx = self.ctx
         program = self._program("visibility.frag", previous is not None)
@@ -212,7 +279,7 @@ class LayerPasses:
         set_uniforms(program, {"previous_layer_depth": 0,
                                "bound_by_discs_only": bound_by_discs_only})
         with self.query:
-            draw_splats(program, geometry, frame_values, ranges)
+            setup.draw_quads(program, frame_values)
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.disable(moderngl.BLEND)
         return self.query.samples
@@ -221,8 +288,8 @@ class LayerPasses:
         """A layer without a bound: it takes every fragment the layers before it did not."""
         target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
 
-    def accumulation(self, targets: LayerTargets, first: int, count: int,
-                     geometry: SplatGeometry, frame_values: dict, ranges) -> None:
+    def accumulation(self, targets: LayerTargets, first: int, count: int, setup: SetupPass,
+                     frame_values: dict) -> None:
         """Accumulate layers first .. first + count - 1 (bounded already) in one draw."""
         ctx = self.ctx
         program = self._program("accumulate.frag", first > 0, count)
@@ -241,7 +308,7 @@ class LayerPasses:
         set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32),
                                "previous_layer_depth": count,
                                "disc_profile_table": DISC_PROFILE_UNIT})
-        draw_splats(program, geometry, frame_values, ranges)
+        setup.draw_quads(program, frame_values)
         ctx.disable(moderngl.BLEND)
 
 

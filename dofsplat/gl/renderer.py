@@ -26,6 +26,8 @@ from dofsplat.gl.passes import (
     LayerTargets,
     ResolvePass,
     SetupPass,
+    SetupSpan,
+    model_spans,
     read_texture,
     view_uniforms,
 )
@@ -40,7 +42,7 @@ from dofsplat.pipeline import (
 )
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import max_coc_radius_px
-from dofsplat.screen_splats import ScreenSplats
+from dofsplat.screen_splats import DEFAULT_MATERIAL, ScreenSplats
 from dofsplat.splats import SplatSet, scene_splats
 from dofsplat.view import View
 
@@ -70,7 +72,7 @@ class Renderer:
         self.resolve_pass = ResolvePass(self.ctx)
         self._alpha_pass: AlphaPass | None = None  # made for the first capture (alpha) view
         self._sort_ms = 0.0  # the alpha views' depth sorts of the frame rendered last
-        self._setup_pass: SetupPass | None = None
+        self.setup_pass = SetupPass(self.ctx)
         self._postfilter_pass: PostfilterPass | None = None
         self._targets: LayerTargets | None = None
         self._scene_key: tuple | None = None
@@ -120,10 +122,13 @@ class Renderer:
         self._last_draw = DrawList(order, draw.ranges, [len(order)])
         self._geometry.set_indices(order)
         self._level0_indices_uploaded = False  # the index buffer holds a sorted list now
+        # Set up in that order (transform feedback keeps it); alpha compositing uses no
+        # material (no culling by facing, no shading).
+        self.setup_pass.run(self._geometry, view, [SetupSpan(0, len(order), DEFAULT_MATERIAL)])
         size = (view.width, view.height)
         if self._alpha_pass is None:
             self._alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
-        target = self._alpha_pass.run(self._geometry, view_uniforms(view), len(order), size,
+        target = self._alpha_pass.run(self.setup_pass, view_uniforms(view), size,
                                      scene.render.background)
         return target, 1
 
@@ -143,7 +148,7 @@ class Renderer:
             self._last_draw = draw_list(splat_set, view)
             self._geometry.set_indices(self._last_draw.indices)
             self._level0_indices_uploaded = view.lod_bias is None
-        ranges = self._last_draw.ranges
+        self.setup_pass.run(self._geometry, view, model_spans(self._last_draw.ranges))
         size = (view.width, view.height)
         targets = self._layer_targets(size, scene.render.accumulation_precision)
         values = view_uniforms(view)
@@ -157,16 +162,15 @@ class Renderer:
                 self.layer_passes.unbounded(target)
                 used.append(target)
                 break
-            passed = self.layer_passes.visibility(
-                target, previous, self._geometry, values, ranges, budget == 1
-            )
+            passed = self.layer_passes.visibility(target, previous, self.setup_pass, values,
+                                                  budget == 1)
             if passed == 0:
                 break
             used.append(target)
             previous = target
         for first in range(0, len(used), LAYERS_PER_PASS):  # ... then accumulate them
             count = min(LAYERS_PER_PASS, len(used) - first)
-            self.layer_passes.accumulation(targets, first, count, self._geometry, values, ranges)
+            self.layer_passes.accumulation(targets, first, count, self.setup_pass, values)
         image = self.resolve_pass.run(used, size, scene.render.background, budget == 1)
         if keep is not None:
             keep.layer_depths = [read_texture(t.depth) for t in used]
@@ -217,11 +221,12 @@ class Renderer:
 
     @on_own_context
     def setup(self, scene: Scene, view: View) -> ScreenSplats:
-        """The setup stage's per-splat outputs (transform feedback), for tests."""
+        """The setup stage's per-splat outputs of every record, culled or not (the setup pass's
+        buffer read back), for tests."""
         splat_set = self._upload(scene)
-        if self._setup_pass is None:
-            self._setup_pass = SetupPass(self.ctx)
-        return self._setup_pass.run(self._geometry, view, splat_set.ranges)
+        self.setup_pass.run(self._geometry, view, model_spans(splat_set.ranges), indexed=False,
+                            keep_culled=True)
+        return self.setup_pass.read()
 
     @on_own_context
     def draw_list(self, scene: Scene, view: View) -> DrawList:
@@ -342,6 +347,7 @@ class Renderer:
         for obj in (self._geometry, self._targets):
             if obj is not None:
                 obj.release()
+        self.setup_pass.release()
         if self._alpha_pass is not None:
             self._alpha_pass.release()
         self._geometry = self._targets = None
