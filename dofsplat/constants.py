@@ -114,6 +114,30 @@ EMPTY_DEPTH = 1.0
 #: from a huge same-surface range, still bounds its layer, so any epsilon merges surfaces
 #: rather than leaving the layer empty.
 LARGEST_BOUND = 1.0 - 2.0**-24
+#: The peel mask (LayerPasses.visibility): a depth texture shared by the visibility passes, whose
+#: value per pixel says how far peeling goes there. MASK_OPEN: later layers may still take
+#: fragments. mask_finished_depth(i): layer i was the last to take a fragment's near end within
+#: the bound's reach, so no visibility pass after it has work there: they draw their quads at
+#: MASK_VISIBILITY_QUAD_DEPTH with depth test LESS, rejected before the fragment shader runs.
+#: Values far apart: the depth texture is 24-bit fixed point.
+MASK_OPEN = 1.0
+MASK_VISIBILITY_QUAD_DEPTH = (MAX_LAYERS + 1.0) / (MAX_LAYERS + 2)
+#: The peel mask's tiles (peel_tiles.frag): the greatest mask value over each square of this
+#: many pixels, which splat_quad.vert tests a quad's bound against, so that a quad over finished
+#: tiles only is not rasterised at all (rejecting its fragments one by one by the depth test
+#: measured about a third of a full pass's time). A quad over more than MASK_TILES_PER_QUAD
+#: tiles in a row or column is drawn untested (a few huge blurred splats: its loop would cost
+#: more than it saves).
+MASK_TILE_PX = 16
+MASK_TILES_PER_QUAD = 8
+#: Texture unit of the mask's tiles, read by splat_quad.vert (past the SH table's).
+MASK_TILES_UNIT = 10
+
+
+def mask_finished_depth(layer: int) -> float:
+    """The peel mask's value where layer ``layer`` (0-based) is the last with work."""
+    return (layer + 1.0) / (MAX_LAYERS + 2)
+
 #: Single-layer resolve: coverage at and above which a pixel is fully opaque (the classic EWA
 #: resolve); below it the surface colour is blended over the background in proportion, so the
 #: silhouette against the empty background stays anti-aliased. 0.25 is about the coverage at the
@@ -193,6 +217,11 @@ GLSL_DEFINES: dict[str, float | int] = {
     "LAYER_BOUND_SIGMA": LAYER_BOUND_SIGMA,
     "EMPTY_COVERAGE": EMPTY_COVERAGE,
     "LARGEST_BOUND": LARGEST_BOUND,
+    "EMPTY_DEPTH": EMPTY_DEPTH,
+    "MASK_OPEN": MASK_OPEN,
+    "MASK_VISIBILITY_QUAD_DEPTH": MASK_VISIBILITY_QUAD_DEPTH,
+    "MASK_TILE_PX": MASK_TILE_PX,
+    "MASK_TILES_PER_QUAD": MASK_TILES_PER_QUAD,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,

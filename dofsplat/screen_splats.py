@@ -18,10 +18,11 @@ import numpy as np
 
 from dofsplat.scene import Model
 
-#: The GLSL structs of the setup outputs: what a splat's fragments read (splat.geom passes it on
-#: to them unchanged) ...
+#: The GLSL structs of the setup outputs: what a splat's fragments read (splat_quad.vert passes
+#: it on to them unchanged) ...
 FRAGMENT_INPUTS = "SplatFragmentInputs"
-#: ... and what only splat.geom (the splat's quad) or only the read-back (tests, bench) uses.
+#: ... and what only the setup pass and the quad (its bound) or only the read-back (tests, bench)
+#: uses.
 QUAD_INPUTS = "SplatQuadInputs"
 SETUP_STRUCTS = (FRAGMENT_INPUTS, QUAD_INPUTS)
 
@@ -81,7 +82,7 @@ class ScreenSplats:
     disc_radius_sigmas: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
     # the lens-shear weight slope, 1/px
     coc_weight_slope: Annotated[np.ndarray, OnGPU(2, FRAGMENT_INPUTS)]
-    # --- read by splat.geom alone, or by the read-back alone (struct SplatQuadInputs) ---
+    # --- read by the quad alone, or by the read-back alone (struct SplatQuadInputs) ---
     # conservative bound (disc + 3 sigmas)
     half_extent_px: Annotated[np.ndarray, OnGPU(2, QUAD_INPUTS)]
     visible: Annotated[np.ndarray, OnGPU(1, QUAD_INPUTS, boolean=True)]

@@ -1,5 +1,6 @@
-// bench ceiling: each splat's screen quad (the centre and 3-sigma bound the splat geometry shader
-// emits), expanded from one instance without a geometry shader: the cheapest way to draw it.
+// bench ceiling: each splat's screen quad (the centre and 3-sigma bound splat_quad.vert draws),
+// expanded from one instance with nothing else per vertex or fragment: the cheapest way to draw
+// it.
 uniform vec2 viewport_px;
 
 in vec2 in_center_px;       // GL window coordinates

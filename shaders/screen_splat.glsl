@@ -1,8 +1,9 @@
-// The setup stage's per-splat outputs: splat.vert writes them (vs_splat, vs_quad), splat.geom
-// passes vs_splat on to the fragments (fs_splat). Python's table of them is
-// dofsplat.screen_splats.ScreenSplats, whose fields are these members in this order, each in
-// the struct it names (tests/test_shaders.py holds the two equal); transform feedback captures
-// both structs for the read-back (Renderer.setup).
+// The setup stage's per-splat outputs: splat.vert writes them (vs_splat, vs_quad), the setup
+// pass captures both by transform feedback (setup_compact.geom: setup_splat, setup_quad) into
+// the buffer that every layer pass draws from and that the read-back reads (Renderer.setup);
+// splat_quad.vert hands a row's SplatFragmentInputs on to the fragments (fs_splat). Python's
+// table of them is dofsplat.screen_splats.ScreenSplats, whose fields are these members in this
+// order, each in the struct it names (tests/test_shaders.py holds the two equal).
 
 // What every fragment of the splat reads.
 struct SplatFragmentInputs {
@@ -21,7 +22,7 @@ struct SplatFragmentInputs {
     vec2 coc_weight_slope;     // the lens-shear weight slope (splat.vert), 1/px
 };
 
-// What only splat.geom (the splat's quad) or only the read-back uses.
+// What only the setup pass and the quad (its bound) or only the read-back uses.
 struct SplatQuadInputs {
     vec2 half_extent_px;       // conservative bound (disc + 3 sigmas)
     float visible;             // 1: draw the quad, 0: culled

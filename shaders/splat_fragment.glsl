@@ -1,5 +1,5 @@
 // The per-fragment half of a splat, shared by the visibility and accumulation passes.
-flat in SplatFragmentInputs fs_splat;  // the splat's setup outputs, from splat.geom
+flat in SplatFragmentInputs fs_splat;  // the splat's setup outputs, from splat_quad.vert
 
 uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
 // The disc kernel's profile (dofsplat.disc_profile.disc_profile_table): texel (i, j) holds

@@ -16,6 +16,7 @@ from scipy.ndimage import binary_erosion
 from dofsplat.cli import main as cli_main
 from dofsplat.constants import DEFAULT_LAYER_CAP, EMPTY_COVERAGE, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
+from dofsplat.gl import passes as passes_module
 from dofsplat.gl import renderer as renderer_module
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.reference import rasterize, render_reference, render_view
@@ -385,16 +386,19 @@ def test_splats_split_over_several_buffers_render_the_same(renderer, monkeypatch
     are split over several GL buffers, each drawn with its share of the draw list. With buffers
     of ~100 records (dozens of them, both models split across buffers) every pass gives the
     same result as one buffer: the blurred view with its layers, accum's lens samples, and
-    the setup stage's captured outputs."""
+    the setup stage's captured outputs. The setup pass's output buffers (below
+    MAX_BUFFER_BYTES too, SETUP_ROWS_PER_BUFFER rows each) are split as well, at ~100 rows."""
     scene = apply_overrides(_small(aperture_radius=0.1, focus_distance=2.0), lod=lod)
     whole = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
     whole_setup = renderer.setup(scene, renderer.views(scene)[0])
     renderer.release()
     small = functools.partial(SplatGeometry, max_buffer_bytes=100 * 60 + 7)
     monkeypatch.setattr(renderer_module, "SplatGeometry", small)
+    monkeypatch.setattr(passes_module, "SETUP_ROWS_PER_BUFFER", 97)
     try:
         split = {m: renderer.render(scene, method=m, samples=4) for m in ("splat", "accum")}
         assert renderer._geometry.chunks > 40
+        assert len(renderer.setup_pass.buffers) > 40
         split_setup = renderer.setup(scene, renderer.views(scene)[0])
     finally:
         renderer.release()  # the next test uploads into the usual single buffer again

@@ -1,11 +1,12 @@
 """``dofsplat bench ceiling``: how close a frame comes to the raw rate of the GL implementation.
 
 For one view, the splats the renderer draws (its LOD cut) are taken from the setup stage with
-their screen centres and 3σ bounds, the very quads the splat geometry shader emits. A trivial
+their screen centres and 3σ bounds, the very quads every layer pass draws. A trivial
 program draws the same quads, instanced, with a constant fragment and additive blending into
 an RGBA32F target (the accumulation format): the machine's limit for that many splats of that
 size. Our frame peels ``layers`` visibility passes (one more when a pass comes back empty) and
-accumulates them in groups of ``LAYERS_PER_PASS``, each pass drawing every splat; so the
+accumulates them in groups of ``LAYERS_PER_PASS``, each pass drawing every splat's quad (the
+peel mask rejects a later layer's fragments where it has no work, before they are shaded); so the
 summary gives both our frame over one trivial draw and over as many trivial draws as our frame
 makes. Pinhole and blurred frames of each scene.
 

@@ -3,8 +3,9 @@ render targets and read-backs take against what the machine has free, checked be
 (a 16384x16384 frame otherwise fails after minutes, or takes the machine's memory).
 
 The estimate counts what the renderer allocates per pixel (``dofsplat.gl.passes``: each layer's
-R32F bound, (sum rho c, sum rho) target and RGBA32F depth/opacity target; the RGBA32F resolve
-target; the postfilter's CoC and image targets) plus the host's read-back of the image. On
+R32F bound, (sum rho c, sum rho) target and RGBA32F depth/opacity target, and the peel mask's
+targets the layers share; the RGBA32F resolve target; the postfilter's CoC and image targets)
+plus the host's read-back of the image. On
 llvmpipe all of it is host memory; on a GPU the targets are in its own memory, of which core GL
 tells nothing, so there the check is a conservative one.
 """
@@ -21,6 +22,9 @@ from dofsplat.scene import Scene
 
 #: Bytes per pixel of a layer's targets, less the (sum rho c, sum rho) one: R32F + RGBA32F.
 LAYER_FIXED_BYTES = 4 + 16
+#: What the layers share (dofsplat.gl.passes.LayerTargets): the R32F farthest near ends and the
+#: peel mask's 32-bit depth texture (its tiles, 1/256 of that, not counted).
+PEEL_MASK_BYTES = 4 + 4
 #: The resolve pass's RGBA32F image.
 RESOLVE_BYTES = 16
 #: The postfilter's RG32F CoC and RGBA32F image targets (its tile targets are 1/64 of that).
@@ -47,7 +51,8 @@ def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
                        method: str, alpha_compositing: bool = False) -> int:
     """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated); an
     alpha-composited one (captures) peels no layers but holds the alpha pass's targets."""
-    views = ALPHA_TARGET_BYTES if alpha_compositing else layers * layer_bytes(precision)
+    views = (ALPHA_TARGET_BYTES if alpha_compositing
+             else layers * layer_bytes(precision) + PEEL_MASK_BYTES)
     per_pixel = views + RESOLVE_BYTES + HOST_BYTES
     if method == "postfilter":
         per_pixel += POSTFILTER_BYTES

@@ -12,7 +12,10 @@ import numpy as np
 from dofsplat.constants import (
     DISC_PROFILE_UNIT,
     EMPTY_DEPTH,
+    MASK_TILE_PX,
+    MASK_TILES_UNIT,
     MAX_LAYERS,
+    mask_finished_depth,
 )
 from dofsplat.disc_profile import disc_profile_table
 from dofsplat.gl.geometry import MAX_BUFFER_BYTES, SplatGeometry
@@ -183,7 +186,7 @@ class LayerTarget:
     color_weight: moderngl.Texture  # (sum rho c, sum rho), RGBA32F or RGBA16F
     depth_opacity_range: moderngl.Texture  # RGBA32F (sum rho z, sum rho opacity,
     #                         sum rho merge range, sum rho): what the resolve's structure rests on
-    visibility_fbo: moderngl.Framebuffer
+    visibility_fbo: moderngl.Framebuffer  # the bound and the shared farthest near ends, masked
 
 
 #: render.accumulation_precision -> dtype of the (sum rho c, sum rho) targets. The other layer
@@ -195,14 +198,25 @@ COLOR_WEIGHT_DTYPES = {"float32": "f4", "float16": "f2"}
 
 class LayerTargets:
     """Render targets of up to MAX_LAYERS layers at one resolution and accumulation precision
-    (a key of COLOR_WEIGHT_DTYPES), made on first use, and the framebuffers that accumulate a
-    group of consecutive layers at once."""
+    (a key of COLOR_WEIGHT_DTYPES), made on first use, the framebuffers that accumulate a
+    group of consecutive layers at once, and what the visibility passes share: the farthest
+    near ends of the one run last (visibility.frag), the peel mask (a depth texture,
+    peel_mask.frag) attached to each layer's visibility framebuffer without depth writes, and
+    the mask's tiles (peel_tiles.frag)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int],
                  precision: str = "float32") -> None:
         self.ctx, self.size, self.precision = ctx, size, precision
         self.layers: list[LayerTarget] = []
         self._groups: dict[tuple[int, int], moderngl.Framebuffer] = {}
+        self.farthest_near_end = ctx.texture(size, 1, dtype="f4")
+        self.mask = ctx.depth_texture(size)
+        self.mask.compare_func = ""  # read as values by peel_tiles.frag
+        self.mask_fbo = ctx.framebuffer(depth_attachment=self.mask)
+        self.mask_tiles = ctx.texture(tuple(-(-n // MASK_TILE_PX) for n in size), 1, dtype="f4")
+        self.mask_tiles_fbo = ctx.framebuffer([self.mask_tiles])
+        for tex in (self.farthest_near_end, self.mask, self.mask_tiles):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
 
     def __getitem__(self, i: int) -> LayerTarget:
         while len(self.layers) <= i:
@@ -218,7 +232,10 @@ class LayerTargets:
         dor = ctx.texture(size, 4, dtype="f4")
         for tex in (bound, cw, dor):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        return LayerTarget(bound, cw, dor, ctx.framebuffer([bound]))
+        visibility_fbo = ctx.framebuffer([bound, self.farthest_near_end],
+                                         depth_attachment=self.mask)
+        visibility_fbo.depth_mask = False  # the mask is tested, never written nor cleared here
+        return LayerTarget(bound, cw, dor, visibility_fbo)
 
     def accumulation_fbo(self, first: int, count: int) -> moderngl.Framebuffer:
         """Colour attachments (cw, dor) of layers first .. first + count - 1."""
@@ -237,21 +254,33 @@ class LayerTargets:
             for obj in (layer.visibility_fbo, layer.depth, layer.color_weight,
                         layer.depth_opacity_range):
                 obj.release()
+        for obj in (self.mask_fbo, self.mask, self.mask_tiles_fbo, self.mask_tiles,
+                    self.farthest_near_end):
+            obj.release()
         self.layers, self._groups = [], {}
 
 
 class LayerPasses:
-    """The visibility pass of one layer and the accumulation pass of a group of layers; the
-    ``PEEL`` variants discard what the layer before them took."""
+    """The visibility pass of one layer (and the peel mask after it) and the accumulation pass
+    of a group of layers; the ``PEEL`` variants discard what the layer before them took.
+    ``use_peel_mask`` False draws every visibility pass over the whole view (the same image:
+    tests/test_peel_mask.py)."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
+        self.use_peel_mask = True
         self.query = ctx.query(samples=True)
         self.programs: dict[tuple, moderngl.Program] = {}
         table = disc_profile_table()
         self.disc_profile = ctx.texture((table.shape[1], table.shape[0]), 1, table, dtype="f4")
         self.disc_profile.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.disc_profile.repeat_x = self.disc_profile.repeat_y = False
+        self.mask_program = load_program(ctx, vertex="fullscreen.vert",
+                                         fragment="peel_mask.frag")
+        self.tiles_program = load_program(ctx, vertex="fullscreen.vert",
+                                          fragment="peel_tiles.frag")
+        self.mask_vao = ctx.vertex_array(self.mask_program, [])
+        self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
 
     def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0) -> moderngl.Program:
         key = (fragment, peel, layers_per_pass)
@@ -264,24 +293,55 @@ class LayerPasses:
             )
         return self.programs[key]
 
-    def visibility(self, target: LayerTarget, previous: LayerTarget | None, setup: SetupPass,
-                   frame_values: dict, bound_by_discs_only: bool) -> int:
-        """Writes the layer's bound; returns the number of samples that passed (0: empty)."""
+    def visibility(self, targets: LayerTargets, i: int, setup: SetupPass, frame_values: dict,
+                   bound_by_discs_only: bool) -> int:
+        """Writes layer i's bound and updates the peel mask; returns the number of pixels the
+        layer covers (0: empty). After the first layer the quads are drawn only where the
+        mask is open: per quad against its tiles (splat_quad.vert), per pixel by the depth
+        test, before the fragment shader runs."""
         ctx = self.ctx
-        program = self._program("visibility.frag", previous is not None)
+        target = targets[i]
+        masked = i > 0 and self.use_peel_mask
+        program = self._program("visibility.frag", i > 0)
         target.visibility_fbo.use()
         target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
-        ctx.disable(moderngl.DEPTH_TEST)
+        if masked:
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<"
         ctx.enable(moderngl.BLEND)
-        ctx.blend_equation = moderngl.MIN  # the nearest far end per pixel
-        if previous is not None:
-            previous.depth.use(location=0)
+        ctx.blend_equation = moderngl.MIN  # the nearest far end, the farthest near end
+        if i > 0:
+            targets[i - 1].depth.use(location=0)
+        targets.mask_tiles.use(location=MASK_TILES_UNIT)
         set_uniforms(program, {"previous_layer_depth": 0,
-                               "bound_by_discs_only": bound_by_discs_only})
-        with self.query:
-            setup.draw_quads(program, frame_values)
+                               "bound_by_discs_only": bound_by_discs_only,
+                               "mask_test": masked, "mask_tiles": MASK_TILES_UNIT})
+        setup.draw_quads(program, frame_values)
         ctx.blend_equation = moderngl.FUNC_ADD
-        ctx.disable(moderngl.BLEND)
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        return self._update_mask(targets, i)
+
+    def _update_mask(self, targets: LayerTargets, i: int) -> int:
+        """The peel mask and its tiles after layer i's visibility pass (peel_mask.frag,
+        peel_tiles.frag); returns the pixels the layer covers."""
+        ctx = self.ctx
+        targets.mask_fbo.use()
+        if i == 0:
+            targets.mask_fbo.clear(depth=mask_finished_depth(0))
+        ctx.enable(moderngl.DEPTH_TEST)
+        # The first layer's mask replaces the clear; later ones write only where it is open.
+        ctx.depth_func = "1" if i == 0 else "<="
+        targets[i].depth.use(location=0)
+        targets.farthest_near_end.use(location=1)
+        set_uniforms(self.mask_program, {"layer_bound": 0, "farthest_near_end": 1,
+                                         "finished_depth": mask_finished_depth(i)})
+        with self.query:
+            self.mask_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.disable(moderngl.DEPTH_TEST)
+        targets.mask_tiles_fbo.use()
+        targets.mask.use(location=0)
+        set_uniforms(self.tiles_program, {"peel_mask": 0})
+        self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
         return self.query.samples
 
     def unbounded(self, target: LayerTarget) -> None:

@@ -19,7 +19,7 @@ from dofsplat.errors import DofsplatError
 from dofsplat.gl.alpha import AlphaPass, AlphaTarget
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
 from dofsplat.gl.geometry import SplatGeometry
-from dofsplat.gl.limits import RESOLVE_BYTES, check_frame_fits, layer_bytes
+from dofsplat.gl.limits import PEEL_MASK_BYTES, RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
     LayerPasses,
     LayerTarget,
@@ -54,6 +54,8 @@ class ViewLayers:
     layer_depths: list[np.ndarray] = field(default_factory=list)
     color_weights: list[np.ndarray] = field(default_factory=list)
     depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
+    peel_mask: np.ndarray | None = None  # after the last visibility pass (constants MASK_*)
+    peel_mask_tiles: np.ndarray | None = None
     image: np.ndarray | None = None
 
 
@@ -155,19 +157,17 @@ class Renderer:
         budget = layer_budget(scene, view.blurred)
         unbounded = unbounded_last_layer(scene, view.blurred)
         used: list[LayerTarget] = []
-        previous = None
         for i in range(budget):  # bound the layers front to back until one is empty ...
             target = targets[i]
             if unbounded and i == budget - 1:
                 self.layer_passes.unbounded(target)
                 used.append(target)
                 break
-            passed = self.layer_passes.visibility(target, previous, self.setup_pass, values,
-                                                  budget == 1)
-            if passed == 0:
+            covered = self.layer_passes.visibility(targets, i, self.setup_pass, values,
+                                                   budget == 1)
+            if covered == 0:
                 break
             used.append(target)
-            previous = target
         for first in range(0, len(used), LAYERS_PER_PASS):  # ... then accumulate them
             count = min(LAYERS_PER_PASS, len(used) - first)
             self.layer_passes.accumulation(targets, first, count, self.setup_pass, values)
@@ -176,6 +176,8 @@ class Renderer:
             keep.layer_depths = [read_texture(t.depth) for t in used]
             keep.color_weights = [read_texture(t.color_weight) for t in used]
             keep.depth_opacity_ranges = [read_texture(t.depth_opacity_range) for t in used]
+            keep.peel_mask = read_texture(targets.mask)
+            keep.peel_mask_tiles = read_texture(targets.mask_tiles)
             keep.image = read_texture(image)
         return image, len(used)
 
@@ -279,9 +281,9 @@ class Renderer:
         precision = scene.render.accumulation_precision
         targets = self._targets
         same = targets is not None and (targets.size, targets.precision) == (size, precision)
-        layers = len(targets.layers) if same else 0
+        layers = len(targets.layers) * layer_bytes(precision) + PEEL_MASK_BYTES if same else 0
         image = RESOLVE_BYTES if self.resolve_pass.has_target(size) else 0
-        return size[0] * size[1] * (layers * layer_bytes(precision) + image)
+        return size[0] * size[1] * (layers + image)
 
     def _make_image_target(self, width: int, height: int) -> None:
         """The resolve pass's RGBA32F target, made before any work: an implementation may

@@ -1,6 +1,6 @@
 """The NumPy reference: the same maths as the shaders, stage by stage, for tests on small images.
 
-``splat_setup`` (splat.vert) -> ``rasterize`` (splat.geom + the fragment kernel) ->
+``splat_setup`` (splat.vert) -> ``rasterize`` (splat_quad.vert + the fragment kernel) ->
 ``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``, or in alpha
 compositing ``dofsplat.pipeline.depth_order`` -> ``splat_setup`` -> ``rasterize`` ->
 ``alpha_composite_pass``; ``render_reference`` runs them exactly as

@@ -26,7 +26,7 @@ from dofsplat.view import View
 
 @dataclass
 class Fragments:
-    """Every fragment inside a splat's cutoff (twin of splat.geom + kernel_profile())."""
+    """Every fragment inside a splat's cutoff (twin of splat_quad.vert + kernel_profile())."""
 
     pixel: np.ndarray  # (F,) flat index y * W + x
     splat: np.ndarray  # (F,) splat index
