@@ -1,11 +1,11 @@
 // Peel mask (NumPy twin: dofsplat.reference.peel_mask.peel_mask), a fullscreen pass after the
-// visibility pass of layer i that writes the depth texture the later visibility passes test
-// their quads against (dofsplat.constants MASK_*). Where layer i's bound is empty nothing is
-// written (the pixel was finished before, or for the first layer the mask's clear,
-// mask_finished_depth(0)) and nothing counted: the samples that pass are the pixels the layer
-// covers. Elsewhere finished_depth where no fragment that bounds the layer lies beyond the bound
-// (its near end not within it, as taken_by_earlier_layer() tests in the next pass), else
-// MASK_OPEN; after the first layer only where the mask is open (depth test LEQUAL).
+// visibility pass of layer i, when another may follow, that writes the depth texture the later
+// visibility passes test their quads against (dofsplat.constants MASK_*). Where layer i's bound
+// is empty nothing is written (the pixel was finished before, or for the first layer the mask's
+// clear, mask_finished_depth(0)). Elsewhere finished_depth where no fragment that bounds the
+// layer lies beyond the bound (its near end not within it, as taken_by_earlier_layer() tests in
+// the next pass), else MASK_OPEN; after the first layer only where the mask is open (depth test
+// LEQUAL).
 #include "common.glsl"
 
 uniform sampler2D layer_bound;        // layer i's visibility bound

@@ -51,6 +51,8 @@ LAYER_SCENES = _layer_scenes()
 def test_mask_leaves_the_image_as_peeling_every_pixel(renderer, name):
     scene = LAYER_SCENES[name]
     masked = renderer.render(scene)
+    # The scenes' blurred and transparent views peel layers after the first; opaque pinhole
+    # views have one visibility pass, the unbounded second layer, and no mask.
     layers = renderer.stats["layers"]
     renderer.layer_passes.use_peel_mask = False
     try:
@@ -61,8 +63,7 @@ def test_mask_leaves_the_image_as_peeling_every_pixel(renderer, name):
     np.testing.assert_allclose(masked, whole, rtol=0, atol=MASKED_IMAGE_TOL)
 
 
-@pytest.mark.parametrize("name", ["three cards", "card over wall blurred",
-                                  "card over wall pinhole"])
+@pytest.mark.parametrize("name", ["three cards", "card over wall blurred", "blurred edge"])
 def test_mask_matches_reference(renderer, name):
     scene = LAYER_SCENES[name]
     view = renderer.views(scene)[0]
@@ -71,12 +72,12 @@ def test_mask_matches_reference(renderer, name):
     frags = rasterize(screen, view)
     budget = layer_budget(scene, view.blurred)
     bounded = budget - 1 if unbounded_last_layer(scene, view.blurred) else budget
+    # The mask after each visibility pass that another may follow (of a bounded layer but the
+    # last).
     mask, previous = None, None
-    for i in range(min(bounded, len(gpu.layer_depths))):
+    for i in range(min(bounded - 1, len(gpu.layer_depths))):
         depth = visibility_pass(frags, view, previous, bound_by_discs_only=budget == 1)
-        farthest = farthest_near_end(frags, view, previous, budget == 1)
-        mask, covered = peel_mask(i, depth, farthest, mask)
-        assert covered > 0
+        mask = peel_mask(i, depth, farthest_near_end(frags, view, previous, budget == 1), mask)
         previous = depth
     values = {MASK_OPEN, *(mask_finished_depth(i) for i in range(bounded))}
     assert set(np.unique(mask)) <= values

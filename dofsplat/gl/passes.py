@@ -187,6 +187,7 @@ class LayerTarget:
     depth_opacity_range: moderngl.Texture  # RGBA32F (sum rho z, sum rho opacity,
     #                         sum rho merge range, sum rho): what the resolve's structure rests on
     visibility_fbo: moderngl.Framebuffer  # the bound and the shared farthest near ends, masked
+    bound_fbo: moderngl.Framebuffer  # the bound alone, masked: a pass with no other after it
 
 
 #: render.accumulation_precision -> dtype of the (sum rho c, sum rho) targets. The other layer
@@ -232,10 +233,11 @@ class LayerTargets:
         dor = ctx.texture(size, 4, dtype="f4")
         for tex in (bound, cw, dor):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        visibility_fbo = ctx.framebuffer([bound, self.farthest_near_end],
-                                         depth_attachment=self.mask)
-        visibility_fbo.depth_mask = False  # the mask is tested, never written nor cleared here
-        return LayerTarget(bound, cw, dor, visibility_fbo)
+        fbos = [ctx.framebuffer(attachments, depth_attachment=self.mask)
+                for attachments in ([bound, self.farthest_near_end], [bound])]
+        for fbo in fbos:
+            fbo.depth_mask = False  # the mask is tested, never written nor cleared here
+        return LayerTarget(bound, cw, dor, *fbos)
 
     def accumulation_fbo(self, first: int, count: int) -> moderngl.Framebuffer:
         """Colour attachments (cw, dor) of layers first .. first + count - 1."""
@@ -251,7 +253,7 @@ class LayerTargets:
         for fbo in self._groups.values():
             fbo.release()
         for layer in self.layers:
-            for obj in (layer.visibility_fbo, layer.depth, layer.color_weight,
+            for obj in (layer.visibility_fbo, layer.bound_fbo, layer.depth, layer.color_weight,
                         layer.depth_opacity_range):
                 obj.release()
         for obj in (self.mask_fbo, self.mask, self.mask_tiles_fbo, self.mask_tiles,
@@ -294,17 +296,19 @@ class LayerPasses:
         return self.programs[key]
 
     def visibility(self, targets: LayerTargets, i: int, setup: SetupPass, frame_values: dict,
-                   bound_by_discs_only: bool) -> int:
-        """Writes layer i's bound and updates the peel mask; returns the number of pixels the
-        layer covers (0: empty). After the first layer the quads are drawn only where the
-        mask is open: per quad against its tiles (splat_quad.vert), per pixel by the depth
-        test, before the fragment shader runs."""
+                   bound_by_discs_only: bool, followed: bool) -> int:
+        """Writes layer i's bound and, where another visibility pass may follow (``followed``),
+        the farthest near ends and the peel mask for it; returns the number of samples that
+        passed (0: empty). After the first layer the quads are drawn only where the mask is
+        open: per quad against its tiles (splat_quad.vert), per pixel by the depth test,
+        before the fragment shader runs."""
         ctx = self.ctx
         target = targets[i]
         masked = i > 0 and self.use_peel_mask
         program = self._program("visibility.frag", i > 0)
-        target.visibility_fbo.use()
-        target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
+        fbo = target.visibility_fbo if followed else target.bound_fbo
+        fbo.use()
+        fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
         if masked:
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.depth_func = "<"
@@ -316,14 +320,17 @@ class LayerPasses:
         set_uniforms(program, {"previous_layer_depth": 0,
                                "bound_by_discs_only": bound_by_discs_only,
                                "mask_test": masked, "mask_tiles": MASK_TILES_UNIT})
-        setup.draw_quads(program, frame_values)
+        with self.query:
+            setup.draw_quads(program, frame_values)
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
-        return self._update_mask(targets, i)
+        if followed:
+            self._update_mask(targets, i)
+        return self.query.samples
 
-    def _update_mask(self, targets: LayerTargets, i: int) -> int:
+    def _update_mask(self, targets: LayerTargets, i: int) -> None:
         """The peel mask and its tiles after layer i's visibility pass (peel_mask.frag,
-        peel_tiles.frag); returns the pixels the layer covers."""
+        peel_tiles.frag)."""
         ctx = self.ctx
         targets.mask_fbo.use()
         if i == 0:
@@ -335,14 +342,12 @@ class LayerPasses:
         targets.farthest_near_end.use(location=1)
         set_uniforms(self.mask_program, {"layer_bound": 0, "farthest_near_end": 1,
                                          "finished_depth": mask_finished_depth(i)})
-        with self.query:
-            self.mask_vao.render(moderngl.TRIANGLES, vertices=3)
+        self.mask_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.disable(moderngl.DEPTH_TEST)
         targets.mask_tiles_fbo.use()
         targets.mask.use(location=0)
         set_uniforms(self.tiles_program, {"peel_mask": 0})
         self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
-        return self.query.samples
 
     def unbounded(self, target: LayerTarget) -> None:
         """A layer without a bound: it takes every fragment the layers before it did not."""

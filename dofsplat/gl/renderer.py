@@ -54,7 +54,9 @@ class ViewLayers:
     layer_depths: list[np.ndarray] = field(default_factory=list)
     color_weights: list[np.ndarray] = field(default_factory=list)
     depth_opacity_ranges: list[np.ndarray] = field(default_factory=list)
-    peel_mask: np.ndarray | None = None  # after the last visibility pass (constants MASK_*)
+    #: The peel mask (constants MASK_*) and its tiles, as the last visibility pass followed by
+    #: another left them (None: the view has one such pass or none)
+    peel_mask: np.ndarray | None = None
     peel_mask_tiles: np.ndarray | None = None
     image: np.ndarray | None = None
 
@@ -156,16 +158,17 @@ class Renderer:
         values = view_uniforms(view)
         budget = layer_budget(scene, view.blurred)
         unbounded = unbounded_last_layer(scene, view.blurred)
+        bounded = budget - 1 if unbounded else budget  # the layers with a visibility pass
         used: list[LayerTarget] = []
         for i in range(budget):  # bound the layers front to back until one is empty ...
             target = targets[i]
-            if unbounded and i == budget - 1:
+            if i == bounded:
                 self.layer_passes.unbounded(target)
                 used.append(target)
                 break
-            covered = self.layer_passes.visibility(targets, i, self.setup_pass, values,
-                                                   budget == 1)
-            if covered == 0:
+            passed = self.layer_passes.visibility(targets, i, self.setup_pass, values,
+                                                  budget == 1, followed=i < bounded - 1)
+            if passed == 0:
                 break
             used.append(target)
         for first in range(0, len(used), LAYERS_PER_PASS):  # ... then accumulate them
@@ -176,8 +179,9 @@ class Renderer:
             keep.layer_depths = [read_texture(t.depth) for t in used]
             keep.color_weights = [read_texture(t.color_weight) for t in used]
             keep.depth_opacity_ranges = [read_texture(t.depth_opacity_range) for t in used]
-            keep.peel_mask = read_texture(targets.mask)
-            keep.peel_mask_tiles = read_texture(targets.mask_tiles)
+            if bounded > 1:
+                keep.peel_mask = read_texture(targets.mask)
+                keep.peel_mask_tiles = read_texture(targets.mask_tiles)
             keep.image = read_texture(image)
         return image, len(used)
 

@@ -30,13 +30,13 @@ def farthest_near_end(frags: Fragments, view: View, previous_layer_depth: np.nda
 
 
 def peel_mask(layer: int, layer_depth: np.ndarray, farthest: np.ndarray,
-              mask: np.ndarray | None) -> tuple[np.ndarray, int]:
+              mask: np.ndarray | None) -> np.ndarray:
     """The mask after layer ``layer``'s visibility pass, from its bound, its
     ``farthest_near_end`` and the mask before it (None for the first layer: the clear,
-    mask_finished_depth(0)), and the number of pixels the layer covers. Where the layer is
-    empty the mask stays; elsewhere mask_finished_depth(layer) where no fragment that bounds
-    the layer lies beyond its bound, else MASK_OPEN, written after the first layer only where
-    the mask is open (depth test LEQUAL: finished pixels stay finished)."""
+    mask_finished_depth(0)). Where the layer is empty the mask stays; elsewhere
+    mask_finished_depth(layer) where no fragment that bounds the layer lies beyond its bound,
+    else MASK_OPEN, written after the first layer only where the mask is open (depth test
+    LEQUAL: finished pixels stay finished)."""
     covered = layer_depth < EMPTY_DEPTH
     value = np.where(farthest > layer_depth, MASK_OPEN, mask_finished_depth(layer))
     if mask is None:
@@ -44,7 +44,7 @@ def peel_mask(layer: int, layer_depth: np.ndarray, farthest: np.ndarray,
         write = covered
     else:
         write = covered & (value <= mask)
-    return np.where(write, value, mask), int(covered.sum())
+    return np.where(write, value, mask)
 
 
 def mask_tiles(mask: np.ndarray) -> np.ndarray:
