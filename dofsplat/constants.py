@@ -142,6 +142,22 @@ ALPHA_MAX = 0.99
 SH_TABLE_WIDTH = 4096
 #: Texture unit of that table in every splat program (past the profile table's).
 SH_TABLE_UNIT = 9
+#: Blurred alpha views composite depth slabs (dofsplat.pipeline.alpha_slabs): a slab is
+#: ALPHA_SLAB_COCS CoC radii deep in scene units at its depth. Its splats are summed (colour
+#: sum w c / sum w, coverage min(sum w, ALPHA_MAX), w = alpha times the slab's own pinhole
+#: coverage per unit alpha at the splat's centre) and the slabs composited "over". The mean
+#: PSNR against accum 256 over the three sample captures at 160x120, CoC 8 and 32 px
+#: (ALPHA_SHARP_COC_PX 1): 2 / 4 / 6 / 8 / 11 / 16 / 32 CoCs 27.5 / 28.6 / 29.1 / 30.6 / 29.9 /
+#: 29.2 / 29.2 dB (shallower slabs stack veils again, deeper ones sum surfaces that hide one
+#: another). Chosen on those very scenes: a measured default, not a law.
+ALPHA_SLAB_COCS = 8.0
+#: ... splats whose CoC radius is below this (px) are composited one by one, exactly as in the
+#: pinhole view: their blur hardly lowers their peak opacity, so they are not veils, and the
+#: slabs (whose depth shrinks with the CoC) stay few. Mean PSNR as above with 8 slab CoCs:
+#: 0.5 / 1 / 2 px 30.0 / 30.6 / 31.0 dB.
+ALPHA_SHARP_COC_PX = 2.0
+#: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass.
+ALPHA_SLAB_COVERAGE_UNIT = 10
 
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the

@@ -5,7 +5,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dofsplat.constants import DEFAULT_LAYER_CAP, PINHOLE_LAYERS
+from dofsplat.constants import (
+    ALPHA_SHARP_COC_PX,
+    ALPHA_SLAB_COCS,
+    DEFAULT_LAYER_CAP,
+    PINHOLE_LAYERS,
+)
 from dofsplat.lod import node_levels, select_nodes
 from dofsplat.scene import Model, Scene
 from dofsplat.splats import SplatSet
@@ -99,8 +104,73 @@ def depth_order(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.ndar
     """The records of a draw list (``indices``) that lie between the view's near and far
     depths, nearest centre view depth first: the order alpha compositing draws them in (the
     GPU's draw list and the NumPy twin's alike). Stable: ties keep their draw-list order."""
-    m = view.view_from_local
-    position = splat_set.splats["position"][indices].astype(np.float64)
-    depth = -(position @ m[2, :3] + m[2, 3])
+    depth = _view_depths(splat_set, indices, view)
     keep = (depth >= view.near) & (depth <= view.far)
     return indices[keep][np.argsort(depth[keep], kind="stable")]
+
+
+def _view_depths(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.ndarray:
+    m = view.view_from_local
+    position = splat_set.splats["position"][indices].astype(np.float64)
+    return -(position @ m[2, :3] + m[2, 3])
+
+
+@dataclass
+class AlphaSlabs:
+    """How a blurred alpha view composites its sorted draw list: as segments of consecutive
+    entries, ``starts[i]`` to ``starts[i + 1]`` (the last ends at the list's end). A segment
+    with ``summed[i]`` is one depth slab, its splats summed before it is composited; otherwise
+    a run of sharp splats, each composited "over" on its own."""
+
+    starts: np.ndarray  # int64, ascending, from 0
+    summed: np.ndarray  # bool, one per segment
+
+    def segments(self, total: int) -> list[tuple[int, int, bool]]:
+        """(first, count, summed) of each segment of a list of ``total`` entries."""
+        ends = np.r_[self.starts[1:], total]
+        return [(int(a), int(b - a), bool(s))
+                for a, b, s in zip(self.starts, ends, self.summed, strict=True)]
+
+    def slab_of(self, total: int) -> np.ndarray:
+        """Per entry, the index of its segment, and -1 for the entries of sharp runs."""
+        counts = np.diff(np.r_[self.starts, total])
+        ids = np.repeat(np.arange(len(self.starts)), counts)
+        return np.where(np.repeat(self.summed, counts), ids, -1)
+
+
+def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlabs:
+    """The depth slabs of a blurred alpha view's sorted draw list ``order`` (depth_order()).
+
+    Why: CoC-widened splats with lowered peaks are veils, and veils of one surface composited
+    "over" one another give a coverage 1 - exp(-sum alpha) and a colour weighted towards the
+    first in the order, where the lens average shows the surface's pinhole coverage, blurred.
+    Splats within ALPHA_SLAB_COCS CoC radii (scene units) in depth are summed instead (the GL
+    pass and its twin normalise them, dofsplat.reference.alpha). The slab boundaries are where
+    g(z) = the integral of dz / (ALPHA_SLAB_COCS a |1 - z/P|) (a the aperture radius, the CoC
+    radius in scene units a |1 - z/P|) passes an integer: every slab is ALPHA_SLAB_COCS CoC radii
+    deep at its depth, and the cut is a pure function of depth (no greedy scan). Splats whose
+    CoC radius is below ALPHA_SHARP_COC_PX (around the focus plane) form runs of sharp splats.
+    """
+    depth = _view_depths(splat_set, order, view)
+    f = view.inverse_focus
+    coc_px = view.coc_per_inverse_depth * np.abs(1.0 / depth - f)
+    sharp = coc_px < ALPHA_SHARP_COC_PX
+    aperture = view.coc_per_inverse_depth / view.eta
+    near_side = depth * f < 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if f > 0.0:
+            # -ln(1 - z f) / f before the focus plane, ln(z f - 1) / f beyond it
+            g = np.where(near_side, -np.log1p(-np.minimum(depth * f, 1.0)),
+                         np.log(np.maximum(depth * f - 1.0, 0.0))) / f
+        else:
+            g = depth.copy()  # focused at infinity: the CoC is a in scene units everywhere
+    g = np.where(sharp, 0.0, g / (ALPHA_SLAB_COCS * max(aperture, 1e-300)))
+    # A new segment where the slab, the side of the focus plane or the sharpness changes:
+    # consecutive sharp splats form one run.
+    cell = np.floor(g)
+    if len(order) == 0:
+        return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool))
+    side = np.where(sharp, 2, near_side)  # a sharp run goes on across the focus plane
+    change = np.r_[True, (cell[1:] != cell[:-1]) | (side[1:] != side[:-1])]
+    starts = np.flatnonzero(change)
+    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts])

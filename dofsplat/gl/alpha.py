@@ -5,9 +5,10 @@ from dataclasses import dataclass
 
 import moderngl
 
-from dofsplat.constants import DISC_PROFILE_UNIT
+from dofsplat.constants import ALPHA_SLAB_COVERAGE_UNIT, DISC_PROFILE_UNIT
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.shaders import load_program, set_uniforms
+from dofsplat.pipeline import AlphaSlabs
 
 
 @dataclass
@@ -35,34 +36,75 @@ class AlphaTarget:
             obj.release()
 
 
+@dataclass
+class SlabTargets:
+    """A depth slab's scratch targets (RGBA32F): its pinhole coverage sums (alpha, log(1 -
+    alpha)) and its blurred sums (w c, w) and (w z, 0, 0, 0)."""
+
+    coverage: moderngl.Texture
+    coverage_fbo: moderngl.Framebuffer
+    color: moderngl.Texture
+    depth: moderngl.Texture
+    sums_fbo: moderngl.Framebuffer
+
+    def release(self) -> None:
+        for obj in (self.coverage_fbo, self.sums_fbo, self.coverage, self.color, self.depth):
+            obj.release()
+
+
 class AlphaPass:
     """Alpha compositing (NumPy twin: dofsplat.reference.alpha.alpha_composite_pass): the draw
-    list, sorted nearest first, drawn in one pass with premultiplied (alpha c, alpha) blended
-    front to back ("under": dst += (1 - dst.a) src) into targets cleared to 0 (GL blends in
-    primitive order), then the background under it all (rgb += (1 - A) background, A kept)."""
+    list, sorted nearest first, composited front to back ("under": dst += (1 - dst.a) src, of
+    premultiplied (alpha c, alpha)) into targets cleared to 0, then the background under it all
+    (rgb += (1 - A) background, A kept). Without slabs (a pinhole view) one draw composites every
+    splat in order (GL blends in primitive order). A blurred view goes segment by segment
+    (dofsplat.pipeline.alpha_slabs): a run of sharp splats is drawn the same way; a depth slab
+    is drawn twice into scratch targets, unblurred (alpha_slab_coverage.frag: its own pinhole
+    coverage) and blurred (alpha_slab_sums.frag: alpha weighted by that coverage per unit
+    alpha), and its normalised sums composited as one (alpha_slab_resolve.frag)."""
 
     def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
         self.ctx = ctx
         self.disc_profile = disc_profile
-        self.program = load_program(ctx, vertex="splat.vert", geometry="splat.geom",
-                                    fragment="alpha_composite.frag")
+        splat_programs = {}
+        for name in ("alpha_composite", "alpha_slab_coverage", "alpha_slab_sums"):
+            splat_programs[name] = load_program(ctx, vertex="splat.vert", geometry="splat.geom",
+                                                fragment=f"{name}.frag")
+        self.program = splat_programs["alpha_composite"]
+        self.coverage_program = splat_programs["alpha_slab_coverage"]
+        self.sums_program = splat_programs["alpha_slab_sums"]
+        self.resolve = load_program(ctx, vertex="fullscreen.vert",
+                                    fragment="alpha_slab_resolve.frag")
+        self.resolve_vao = ctx.vertex_array(self.resolve, [])
         self.background = load_program(ctx, vertex="fullscreen.vert",
                                        fragment="alpha_background.frag")
         self.background_vao = ctx.vertex_array(self.background, [])
         self._targets: dict[tuple[int, int], AlphaTarget] = {}
+        self._slab_targets: dict[tuple[int, int], SlabTargets] = {}
+
+    def _texture(self, size: tuple[int, int]) -> moderngl.Texture:
+        tex = self.ctx.texture(size, 4, dtype="f4")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return tex
 
     def target(self, size: tuple[int, int]) -> AlphaTarget:
         if size not in self._targets:
-            image = self.ctx.texture(size, 4, dtype="f4")
-            depth = self.ctx.texture(size, 4, dtype="f4")
-            for tex in (image, depth):
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            image, depth = self._texture(size), self._texture(size)
             self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
         return self._targets[size]
 
+    def _slab_target(self, size: tuple[int, int]) -> SlabTargets:
+        if size not in self._slab_targets:
+            coverage, color, depth = (self._texture(size) for _ in range(3))
+            self._slab_targets[size] = SlabTargets(
+                coverage, self.ctx.framebuffer([coverage]), color, depth,
+                self.ctx.framebuffer([color, depth]))
+        return self._slab_targets[size]
+
     def run(self, geometry: SplatGeometry, frame_values: dict, count: int,
-            size: tuple[int, int], background) -> AlphaTarget:
-        """Composite the first ``count`` entries of the uploaded draw list (in that order)."""
+            size: tuple[int, int], background, slabs: AlphaSlabs | None = None) -> AlphaTarget:
+        """Composite the first ``count`` entries of the uploaded draw list (in that order),
+        by the segments of ``slabs`` where given."""
         ctx = self.ctx
         target = self.target(size)
         target.fbo.use()
@@ -70,12 +112,43 @@ class AlphaPass:
         ctx.disable(moderngl.DEPTH_TEST)
         ctx.enable(moderngl.BLEND)
         ctx.blend_equation = moderngl.FUNC_ADD
-        ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
-        set_uniforms(self.program, {**frame_values, "disc_profile_table": DISC_PROFILE_UNIT})
-        geometry.bind_sh(self.program)
-        if count:
-            geometry.vertex_array(self.program, 0).render(moderngl.POINTS, vertices=count)
+        # The slabs' pinhole pass: the same setup without CoC blur (peak opacity, sharp kernel).
+        pinhole_values = {**frame_values, "coc_per_inverse_depth": 0.0}
+        for program, values in ((self.program, frame_values),
+                                (self.coverage_program, pinhole_values),
+                                (self.sums_program, frame_values)):
+            set_uniforms(program, {**values, "disc_profile_table": DISC_PROFILE_UNIT})
+            geometry.bind_sh(program)
+        set_uniforms(self.sums_program, {"slab_coverage": ALPHA_SLAB_COVERAGE_UNIT})
+        segments = [(0, count, False)] if slabs is None else slabs.segments(count)
+        for first, n, summed in segments:
+            if n == 0:
+                continue
+            if not summed:
+                target.fbo.use()
+                ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
+                geometry.vertex_array(self.program, 0).render(moderngl.POINTS, vertices=n,
+                                                              first=first)
+                continue
+            scratch = self._slab_target(size)
+            ctx.blend_func = moderngl.ONE, moderngl.ONE
+            scratch.coverage_fbo.use()
+            scratch.coverage_fbo.clear(0.0, 0.0, 0.0, 0.0)
+            geometry.vertex_array(self.coverage_program, 0).render(
+                moderngl.POINTS, vertices=n, first=first)
+            scratch.sums_fbo.use()
+            scratch.sums_fbo.clear(0.0, 0.0, 0.0, 0.0)
+            scratch.coverage.use(location=ALPHA_SLAB_COVERAGE_UNIT)
+            geometry.vertex_array(self.sums_program, 0).render(
+                moderngl.POINTS, vertices=n, first=first)
+            target.fbo.use()
+            ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
+            scratch.color.use(location=0)
+            scratch.depth.use(location=1)
+            set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1})
+            self.resolve_vao.render(moderngl.TRIANGLES, vertices=3)
+        target.fbo.use()
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
         ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
         set_uniforms(self.background, {"background": tuple(float(c) for c in background)})
@@ -85,6 +158,6 @@ class AlphaPass:
         return target
 
     def release(self) -> None:
-        for target in self._targets.values():
+        for target in [*self._targets.values(), *self._slab_targets.values()]:
             target.release()
-        self._targets = {}
+        self._targets, self._slab_targets = {}, {}

@@ -32,6 +32,7 @@ from dofsplat.gl.passes import (
 from dofsplat.gl.postfilter import PostfilterPass
 from dofsplat.pipeline import (
     DrawList,
+    alpha_slabs,
     depth_order,
     draw_list,
     layer_budget,
@@ -115,6 +116,7 @@ class Renderer:
         start = time.perf_counter()
         draw = draw_list(splat_set, view)
         order = depth_order(splat_set, draw.indices, view)
+        slabs = alpha_slabs(splat_set, order, view) if view.blurred else None
         self._sort_ms += 1e3 * (time.perf_counter() - start)
         # What the view drew (its count for the stats), in drawing order.
         self._last_draw = DrawList(order, draw.ranges, [len(order)])
@@ -124,7 +126,7 @@ class Renderer:
         if self._alpha_pass is None:
             self._alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
         target = self._alpha_pass.run(self._geometry, view_uniforms(view), len(order), size,
-                                     scene.render.background)
+                                     scene.render.background, slabs)
         return target, 1
 
     def _render_view(self, scene: Scene, view: View, keep: ViewLayers | None = None):

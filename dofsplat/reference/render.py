@@ -1,12 +1,13 @@
 """The reference renderer: the layer loop (or the alpha compositing of captures) and the
 methods, in NumPy."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from dofsplat.constants import EMPTY_DEPTH
 from dofsplat.pipeline import (
+    alpha_slabs,
     depth_order,
     draw_list,
     layer_budget,
@@ -62,11 +63,19 @@ def alpha_screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
 
 def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
     """One view through the layer loop: peel until the budget is spent or a layer is empty;
-    in alpha compositing, sort and composite."""
+    in alpha compositing, sort and composite (a blurred view by depth slabs, whose pinhole
+    coverage comes from the same splats set up without CoC)."""
     if view.alpha_compositing:
         screen = alpha_screen_splats(splat_set, view)
+        slabs = pinhole_frags = None
+        if view.blurred:
+            order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+            slabs = alpha_slabs(splat_set, order, view)
+            pinhole = replace(view, coc_per_inverse_depth=0.0)
+            pinhole_frags = rasterize(alpha_screen_splats(splat_set, pinhole), pinhole)
         image, depth = alpha_composite_pass(rasterize(screen, view), screen, view,
-                                            np.asarray(scene.render.background))
+                                            np.asarray(scene.render.background), slabs,
+                                            pinhole_frags)
         return ReferenceView(screen, image=image, alpha_depth=depth)
     screen = screen_splats(splat_set, view)
     stages = ReferenceView(screen)
