@@ -147,15 +147,18 @@ SH_TABLE_UNIT = 9
 #: sum w c / sum w, coverage min(sum w, ALPHA_MAX), w = alpha times the slab's own pinhole
 #: coverage per unit alpha at the splat's centre) and the slabs composited "over". The mean
 #: PSNR against accum 256 over the three sample captures at 160x120, CoC 8 and 32 px
-#: (ALPHA_SHARP_COC_PX 1): 2 / 4 / 6 / 8 / 11 / 16 / 32 CoCs 27.5 / 28.6 / 29.1 / 30.6 / 29.9 /
+#: (sharp below a CoC of 1 px): 2 / 4 / 6 / 8 / 11 / 16 / 32 CoCs 27.5 / 28.6 / 29.1 / 30.6 / 29.9 /
 #: 29.2 / 29.2 dB (shallower slabs stack veils again, deeper ones sum surfaces that hide one
 #: another). Chosen on those very scenes: a measured default, not a law.
 ALPHA_SLAB_COCS = 8.0
-#: ... splats whose CoC radius is below this (px) are composited one by one, exactly as in the
-#: pinhole view: their blur hardly lowers their peak opacity, so they are not veils, and the
-#: slabs (whose depth shrinks with the CoC) stay few. Mean PSNR as above with 8 slab CoCs:
-#: 0.5 / 1 / 2 px 30.0 / 30.6 / 31.0 dB.
-ALPHA_SHARP_COC_PX = 2.0
+#: ... splats whose CoC radius is below this many typical unblurred footprint sigmas of the
+#: view (dofsplat.pipeline.typical_footprint_px) are composited one by one, exactly as in the
+#: pinhole view: their blur lowers their peak opacity by at most about a third, so they are
+#: not veils, and summing them would average colour edges that 3DGS's "over" keeps (and the
+#: slabs, whose depth shrinks with the CoC, stay few). In footprints, not pixels, because
+#: that is what makes a blurred splat a veil: a CoC threshold of 2 px measured best at
+#: 160x120, 4 px at 320x240 (typical footprints ~1.4 and ~2.8 px).
+ALPHA_SHARP_FOOTPRINTS = 1.5
 #: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass.
 ALPHA_SLAB_COVERAGE_UNIT = 10
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dofsplat.constants import (
-    ALPHA_SHARP_COC_PX,
+    ALPHA_SHARP_FOOTPRINTS,
     ALPHA_SLAB_COCS,
     DEFAULT_LAYER_CAP,
     PINHOLE_LAYERS,
@@ -138,6 +138,19 @@ class AlphaSlabs:
         return np.where(np.repeat(self.summed, counts), ids, -1)
 
 
+def typical_footprint_px(splat_set: SplatSet, order: np.ndarray, depth: np.ndarray,
+                         view: View) -> float:
+    """The median over the draw list of a splat's unblurred screen sigma (px): the geometric
+    mean of its two longest axes projected at its depth, with the prefilter."""
+    if len(order) == 0:
+        return 0.0
+    axes = np.stack([np.linalg.norm(splat_set.splats[k][order].astype(np.float64), axis=1)
+                     for k in ("axis_u", "axis_v", "axis_w")], axis=1)
+    axes.sort(axis=1)
+    sigma_px = view.eta * np.sqrt(axes[:, 1] * axes[:, 2]) / depth
+    return float(np.median(np.sqrt(sigma_px**2 + view.prefilter_variance)))
+
+
 def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlabs:
     """The depth slabs of a blurred alpha view's sorted draw list ``order`` (depth_order()).
 
@@ -149,12 +162,13 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlab
     g(z) = the integral of dz / (ALPHA_SLAB_COCS a |1 - z/P|) (a the aperture radius, the CoC
     radius in scene units a |1 - z/P|) passes an integer: every slab is ALPHA_SLAB_COCS CoC radii
     deep at its depth, and the cut is a pure function of depth (no greedy scan). Splats whose
-    CoC radius is below ALPHA_SHARP_COC_PX (around the focus plane) form runs of sharp splats.
+    CoC radius is below ALPHA_SHARP_FOOTPRINTS typical footprints (typical_footprint_px();
+    around the focus plane) form runs of sharp splats.
     """
     depth = _view_depths(splat_set, order, view)
     f = view.inverse_focus
     coc_px = view.coc_per_inverse_depth * np.abs(1.0 / depth - f)
-    sharp = coc_px < ALPHA_SHARP_COC_PX
+    sharp = coc_px < ALPHA_SHARP_FOOTPRINTS * typical_footprint_px(splat_set, order, depth, view)
     aperture = view.coc_per_inverse_depth / view.eta
     near_side = depth * f < 1.0
     with np.errstate(divide="ignore", invalid="ignore"):

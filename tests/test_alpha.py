@@ -1,7 +1,8 @@
 """Alpha compositing (``render.compositing = "alpha"``, captures): the GPU against its NumPy
 twin stage by stage on small captures of each kind, the kernel against 3DGS's formula, the
-blurred kernel's integrated opacity, and a capture of flat Gaussians against the same plane as
-surfels in "surface" mode.
+blurred kernel's integrated opacity, a blurred view's depth slabs, a blurred edge over a
+background against accum and postfilter, and a capture of flat Gaussians against the same
+plane as surfels in "surface" mode.
 
 Tolerances: per-splat values as in test_twin.py (float32 against float64). Per pixel, > 99.5 %
 of the pixels agree within 1e-3; the rest is the band where a fragment's pixel centre sits on a
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import CARD_OVER_WALL, REPO, make_scene, psnr
+from truth import accum_truth
 
 from dofsplat.captures import Capture
 from dofsplat.captures.samples import flat_capture, make_sample_capture, write_sample_captures
@@ -26,13 +28,21 @@ from dofsplat.captures.transform import transform_capture
 from dofsplat.colour import linear_to_srgb
 from dofsplat.constants import (
     ALPHA_MAX,
+    ALPHA_SHARP_FOOTPRINTS,
+    ALPHA_SLAB_COCS,
     DEFAULT_PREFILTER_VARIANCE,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.io import model_kind
-from dofsplat.pipeline import method_views
+from dofsplat.pipeline import (
+    alpha_slabs,
+    depth_order,
+    draw_list,
+    method_views,
+    typical_footprint_px,
+)
 from dofsplat.reference import render_reference, splat_setup
 from dofsplat.reference.render import render_view
 from dofsplat.scene import Model, Scene
@@ -200,6 +210,63 @@ def test_flat_gaussians_match_surfels(renderer):
     assert alpha[..., 3][surface[..., 3] > 0.999].min() > 0.99  # opaque where the plane is
     value = psnr(alpha, surface)
     assert value >= FLAT_PLANE_PSNR_DB, f"{value:.1f} dB"
+
+
+@pytest.mark.parametrize("focus", [2.7, math.inf])
+def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
+    """A blurred view's segments partition its sorted list; a slab holds splats of CoC radius
+    ALPHA_SHARP_FOOTPRINTS typical footprints and more, at most ALPHA_SLAB_COCS of their
+    largest CoC radius (scene units) apart in depth; sharp splats are runs of their own."""
+    lens = {"aperture_radius": 0.3, "focus_distance": focus}
+    scene = make_scene({"camera": CAMERA, "lens": lens, "model": [{"file": str(captures["3dgs"])}]})
+    splat_set = scene_splats(scene)
+    view = method_views(scene, splat_set.anchor, "splat", 1)[0]
+    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    slabs = alpha_slabs(splat_set, order, view)
+    segments = slabs.segments(len(order))
+    assert [s[0] for s in segments] == list(slabs.starts) and slabs.starts[0] == 0
+    assert sum(s[1] for s in segments) == len(order)
+    screen = splat_setup(splat_set.splats[order], view, sh=splat_set.sh[order])
+    coc_scene = screen.coc_radius_px * screen.view_depth / view.eta
+    footprint = typical_footprint_px(splat_set, order, screen.view_depth, view)
+    assert 0.5 < footprint < 5.0
+    sharp = screen.coc_radius_px < ALPHA_SHARP_FOOTPRINTS * footprint
+    assert 0 < sharp.sum() < len(order) if focus < math.inf else not sharp.any()
+    summed = 0
+    for first, count, is_slab in segments:
+        part = slice(first, first + count)
+        assert np.all(sharp[part] != is_slab)
+        if is_slab:
+            summed += 1
+            depth = screen.view_depth[part]
+            assert depth[-1] - depth[0] <= ALPHA_SLAB_COCS * coc_scene[part].max() * (1 + 1e-9)
+    assert summed >= 2
+    ids = slabs.slab_of(len(order))
+    assert np.array_equal(ids < 0, sharp)
+
+
+def test_blurred_edge_over_a_background_beats_postfilter(renderer):
+    """scenes/partial_occlusion.toml with both planes as flat-Gaussian captures, at 160x120:
+    the blurred card's edge over the sharp wall, where the wall must show through. The fast
+    method (depth slabs, coverage-weighted) against accum 256, over the image and over the band
+    where the card alone covers 5-95 % of a pixel, beats postfilter, which has no colour for the
+    wall behind the card. Measured: 38.4 against 27.3 dB, band 32.9 against 20.0 dB (the global
+    "over" order of the veils before the slabs: 24.8 and 18.2 dB)."""
+    from dofsplat.scene.config import load_scene
+
+    surfels = apply_overrides(load_scene(REPO / "scenes" / "partial_occlusion.toml"),
+                              width=160, height=120)
+    scene = dataclasses.replace(surfels, models=[
+        dataclasses.replace(m, surfels=None, capture=flat_capture(m.surfels))
+        for m in surfels.models])
+    card = dataclasses.replace(scene, models=[m for m in scene.models if m.name == "card"])
+    coverage = accum_truth(renderer, card, 256)[..., 3]
+    band = (coverage > 0.05) & (coverage < 0.95)
+    assert band.sum() > 300
+    truth = accum_truth(renderer, scene, 256)
+    fast, post = renderer.render(scene), renderer.render(scene, method="postfilter")
+    assert psnr(fast, truth) > psnr(post, truth) + 6.0
+    assert psnr(fast, truth, band) > psnr(post, truth, band) + 6.0
 
 
 def test_alpha_view_stages(captures):

@@ -107,8 +107,8 @@ class Renderer:
 
     # --- one view ----------------------------------------------------------------------------
     def _render_alpha_view(self, scene: Scene, view: View):
-        """Sort the draw list by depth (CPU, timed into ``_sort_ms``), composite it in one pass.
-        Returns the alpha pass's targets and 1 (its one "layer")."""
+        """Sort the draw list by depth (CPU, timed into ``_sort_ms``, with a blurred view's
+        depth slabs), composite it. Returns the alpha pass's targets and 1 (its one "layer")."""
         splat_set = self._upload(scene)
         if self._geometry.chunks > 1:
             raise DofsplatError(f"alpha compositing of {len(splat_set)} splats: the records "
