@@ -188,28 +188,35 @@ def test_blur_keeps_integrated_opacity(renderer, coc_px):
 
 
 #: Measured PSNR of the flat-Gaussian plane against the surfel plane (llvmpipe, 96 x 72): 21.9 dB
-#: with the surfels' sigmas at opacity 1. Issue 15 asks for 35 dB, which alpha compositing of
-#: this plane does not reach: a pixel between two splats takes most of the nearer one's colour
-#: (alpha up to 0.99 at its centre) where the surface resolve averages them, so every checker
-#: edge is sharper and shifted by a fraction of a pixel; opacities 0.15-1 and sigmas 0.5-1.5x
-#: (docs/captures.md) peak at 25.6 dB, the coverage falling below 1 as the edges soften.
+#: checkered with the surfels' sigmas at opacity 1. Issue 15 asks for 35 dB, which 3DGS's own
+#: composite of this plane does not reach: every Gaussian keeps its peak opacity after the
+#: 0.3 px^2 low-pass, so the nearest in depth covers its neighbours and each checker edge moves
+#: by about the low-pass sigma, where the surface resolve blends neighbours (docs/captures.md,
+#: "Flat Gaussians vs surfels": other opacities and sigmas do no better, denser sampling worse).
 FLAT_PLANE_PSNR_DB = 21.0
+#: ... and inside the same plane in one colour, where no edge moves: measured 65.6 dB (the
+#: colour decode, the coverage and the opacity agree).
+FLAT_INTERIOR_PSNR_DB = 50.0
 
 
 def test_flat_gaussians_match_surfels(renderer):
     """A capture of flat 3D Gaussians on a plane (alpha) against the same plane as surfels
-    (surface), both from one procedural plane: within FLAT_PLANE_PSNR_DB (see there)."""
-    plane = shapes.make_shape("plane", size=(1.6, 1.2), spacing=0.02, pattern="checker",
-                              color=(0.8, 0.3, 0.2), color2=(0.2, 0.4, 0.8), pattern_scale=0.2)
-    capture = flat_capture(plane)
+    (surface), both from one procedural plane: checkered within FLAT_PLANE_PSNR_DB, in one
+    colour within FLAT_INTERIOR_PSNR_DB inside the plane (see there)."""
     camera = Camera(position=(0.0, 1.4, 0.9), look_at=(0.0, 0.0, 0.0), fov_y=40.0,
                     width=96, height=72)
-    surfels = Scene(camera=camera, models=[Model("plane", plane)])
-    gaussians = Scene(camera=camera, models=[Model("plane", None, capture=capture)])
-    alpha, surface = renderer.render(gaussians), renderer.render(surfels)
-    assert alpha[..., 3][surface[..., 3] > 0.999].min() > 0.99  # opaque where the plane is
-    value = psnr(alpha, surface)
-    assert value >= FLAT_PLANE_PSNR_DB, f"{value:.1f} dB"
+    checker = {"pattern": "checker", "color2": (0.2, 0.4, 0.8), "pattern_scale": 0.2}
+    for pattern, floor in ((checker, FLAT_PLANE_PSNR_DB), ({}, FLAT_INTERIOR_PSNR_DB)):
+        plane = shapes.make_shape("plane", size=(1.6, 1.2), spacing=0.02,
+                                  color=(0.8, 0.3, 0.2), **pattern)
+        surfels = Scene(camera=camera, models=[Model("plane", plane)])
+        gaussians = Scene(camera=camera,
+                          models=[Model("plane", None, capture=flat_capture(plane))])
+        alpha, surface = renderer.render(gaussians), renderer.render(surfels)
+        inside = surface[..., 3] > 0.999
+        assert alpha[..., 3][inside].min() > 0.99  # opaque where the plane is
+        value = psnr(alpha, surface) if pattern else psnr(alpha, surface, inside)
+        assert value >= floor, f"{value:.1f} dB"
 
 
 @pytest.mark.parametrize("focus", [2.7, math.inf])

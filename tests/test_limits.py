@@ -30,9 +30,12 @@ def test_frame_memory_counts_each_target():
     assert limits.frame_memory_bytes(10, 10, 2, "float16", "accum") == 100 * (56 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 16 + 80
                                                                                   + 24)
-    # alpha compositing (captures): its two RGBA32F targets instead of layers
+    # alpha compositing (captures): its two RGBA32F targets instead of layers, and under
+    # "splat" the depth slabs' three RGBA32F scratch targets
+    assert limits.frame_memory_bytes(10, 10, 0, "float32", "accum",
+                                     alpha_compositing=True) == 100 * (32 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "splat",
-                                     alpha_compositing=True) == 100 * (32 + 16 + 80)
+                                     alpha_compositing=True) == 100 * (32 + 48 + 16 + 80)
 
 
 def test_memory_check():

@@ -35,6 +35,10 @@ ACCUM_SUM_BYTES = 32
 #: Alpha compositing's two RGBA32F targets (colour and opacity; the opacity-weighted depth), in
 #: place of the layers (dofsplat.gl.alpha.AlphaTarget).
 ALPHA_TARGET_BYTES = 16 + 16
+#: ... and under "splat" (a blurred view's depth slabs) the slab's three RGBA32F scratch
+#: targets: its pinhole coverage sums, its blurred colour sums and depth sums
+#: (dofsplat.gl.alpha.SlabTargets).
+ALPHA_SLAB_BYTES = 3 * 16
 MEMINFO = Path("/proc/meminfo")
 
 
@@ -46,8 +50,11 @@ def layer_bytes(precision: str) -> int:
 def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
                        method: str, alpha_compositing: bool = False) -> int:
     """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated); an
-    alpha-composited one (captures) peels no layers but holds the alpha pass's targets."""
+    alpha-composited one (captures) peels no layers but holds the alpha pass's targets (and
+    under "splat", which may be blurred, its slabs' scratch targets)."""
     views = ALPHA_TARGET_BYTES if alpha_compositing else layers * layer_bytes(precision)
+    if alpha_compositing and method == "splat":
+        views += ALPHA_SLAB_BYTES
     per_pixel = views + RESOLVE_BYTES + HOST_BYTES
     if method == "postfilter":
         per_pixel += POSTFILTER_BYTES
