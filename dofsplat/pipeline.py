@@ -127,6 +127,8 @@ class AlphaSlabs:
 
     def segments(self, total: int) -> list[tuple[int, int, bool]]:
         """(first, count, summed) of each segment of a list of ``total`` entries."""
+        if len(self.starts) == 0:
+            return []
         ends = np.r_[self.starts[1:], total]
         return [(int(a), int(b - a), bool(s))
                 for a, b, s in zip(self.starts, ends, self.summed, strict=True)]

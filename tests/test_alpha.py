@@ -250,6 +250,21 @@ def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
     assert summed >= 2
     ids = slabs.slab_of(len(order))
     assert np.array_equal(ids < 0, sharp)
+    empty = alpha_slabs(splat_set, order[:0], view)  # nothing in view: no segment
+    assert empty.segments(0) == [] and len(empty.slab_of(0)) == 0
+
+
+def test_blurred_view_of_nothing(renderer, captures):
+    """A blurred alpha view whose draw list is empty (the camera looks away): the background,
+    as the twin has it."""
+    camera = dict(CAMERA, look_at=[0.35, 1.25, 10.0])
+    scene = make_scene({"camera": camera, "lens": LENSES["blurred"],
+                        "render": {"background": [0.1, 0.2, 0.3]},
+                        "model": [{"file": str(captures["3dgs"])}]})
+    gpu = renderer.render(scene)
+    np.testing.assert_allclose(gpu[..., :3], np.broadcast_to([0.1, 0.2, 0.3], gpu[..., :3].shape),
+                               atol=1e-6)
+    np.testing.assert_allclose(gpu, render_reference(scene), atol=1e-6)
 
 
 def test_blurred_edge_over_a_background_beats_postfilter(renderer):

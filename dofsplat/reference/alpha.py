@@ -82,12 +82,13 @@ def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
     # it at its pixel, as a running sum of logs restarted at each pixel (alpha <= ALPHA_MAX < 1).
     log_keep = np.log1p(-alpha)
     running = np.cumsum(log_keep)
-    first = np.flatnonzero(np.r_[True, pixel[1:] != pixel[:-1]])
+    first = np.flatnonzero(np.r_[True, pixel[1:] != pixel[:-1]][: len(pixel)])
     start = np.repeat(running[first] - log_keep[first], np.diff(np.r_[first, len(pixel)]))
     weight = np.exp(running - log_keep - start) * alpha  # T α
     n = view.width * view.height
+    # (float64 sums even with no fragment at all, where bincount gives integers)
     rgb = np.stack([np.bincount(pixel, weight * color[:, c], minlength=n) for c in range(3)],
-                   axis=1)
+                   axis=1).astype(np.float64)
     coverage = 1.0 - np.exp(np.bincount(pixel, log_keep, minlength=n))
     rgb += (1.0 - coverage)[:, None] * np.asarray(background, np.float64)
     image = np.concatenate([rgb, coverage[:, None]], axis=1)
