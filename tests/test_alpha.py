@@ -1,7 +1,8 @@
 """Alpha compositing (``render.compositing = "alpha"``, captures): the GPU against its NumPy
 twin stage by stage on small captures of each kind, the kernel against 3DGS's formula, the
-blurred kernel's integrated opacity, and a capture of flat Gaussians against the same plane as
-surfels in "surface" mode.
+blurred kernel's integrated opacity, a blurred view's depth slabs, a blurred edge over a
+background against accum and postfilter, and a capture of flat Gaussians against the same
+plane as surfels in "surface" mode.
 
 Tolerances: per-splat values as in test_twin.py (float32 against float64). Per pixel, > 99.5 %
 of the pixels agree within 1e-3; the rest is the band where a fragment's pixel centre sits on a
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import CARD_OVER_WALL, REPO, make_scene, psnr
+from truth import accum_truth
 
 from dofsplat.captures import Capture
 from dofsplat.captures.samples import flat_capture, make_sample_capture, write_sample_captures
@@ -26,13 +28,21 @@ from dofsplat.captures.transform import transform_capture
 from dofsplat.colour import linear_to_srgb
 from dofsplat.constants import (
     ALPHA_MAX,
+    ALPHA_SHARP_FOOTPRINTS,
+    ALPHA_SLAB_COCS,
     DEFAULT_PREFILTER_VARIANCE,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
 )
 from dofsplat.errors import DofsplatError
 from dofsplat.io import model_kind
-from dofsplat.pipeline import method_views
+from dofsplat.pipeline import (
+    alpha_slabs,
+    depth_order,
+    draw_list,
+    method_views,
+    typical_footprint_px,
+)
 from dofsplat.reference import render_reference, splat_setup
 from dofsplat.reference.render import render_view
 from dofsplat.scene import Model, Scene
@@ -178,28 +188,107 @@ def test_blur_keeps_integrated_opacity(renderer, coc_px):
 
 
 #: Measured PSNR of the flat-Gaussian plane against the surfel plane (llvmpipe, 96 x 72): 21.9 dB
-#: with the surfels' sigmas at opacity 1. Issue 15 asks for 35 dB, which alpha compositing of
-#: this plane does not reach: a pixel between two splats takes most of the nearer one's colour
-#: (alpha up to 0.99 at its centre) where the surface resolve averages them, so every checker
-#: edge is sharper and shifted by a fraction of a pixel; opacities 0.15-1 and sigmas 0.5-1.5x
-#: (docs/captures.md) peak at 25.6 dB, the coverage falling below 1 as the edges soften.
+#: checkered with the surfels' sigmas at opacity 1. Issue 15 asks for 35 dB, which 3DGS's own
+#: composite of this plane does not reach: every Gaussian keeps its peak opacity after the
+#: 0.3 px^2 low-pass, so the nearest in depth covers its neighbours and each checker edge moves
+#: by about the low-pass sigma, where the surface resolve blends neighbours (docs/captures.md,
+#: "Flat Gaussians vs surfels": other opacities and sigmas do no better, denser sampling worse).
 FLAT_PLANE_PSNR_DB = 21.0
+#: ... and inside the same plane in one colour, where no edge moves: measured 65.6 dB (the
+#: colour decode, the coverage and the opacity agree).
+FLAT_INTERIOR_PSNR_DB = 50.0
 
 
 def test_flat_gaussians_match_surfels(renderer):
     """A capture of flat 3D Gaussians on a plane (alpha) against the same plane as surfels
-    (surface), both from one procedural plane: within FLAT_PLANE_PSNR_DB (see there)."""
-    plane = shapes.make_shape("plane", size=(1.6, 1.2), spacing=0.02, pattern="checker",
-                              color=(0.8, 0.3, 0.2), color2=(0.2, 0.4, 0.8), pattern_scale=0.2)
-    capture = flat_capture(plane)
+    (surface), both from one procedural plane: checkered within FLAT_PLANE_PSNR_DB, in one
+    colour within FLAT_INTERIOR_PSNR_DB inside the plane (see there)."""
     camera = Camera(position=(0.0, 1.4, 0.9), look_at=(0.0, 0.0, 0.0), fov_y=40.0,
                     width=96, height=72)
-    surfels = Scene(camera=camera, models=[Model("plane", plane)])
-    gaussians = Scene(camera=camera, models=[Model("plane", None, capture=capture)])
-    alpha, surface = renderer.render(gaussians), renderer.render(surfels)
-    assert alpha[..., 3][surface[..., 3] > 0.999].min() > 0.99  # opaque where the plane is
-    value = psnr(alpha, surface)
-    assert value >= FLAT_PLANE_PSNR_DB, f"{value:.1f} dB"
+    checker = {"pattern": "checker", "color2": (0.2, 0.4, 0.8), "pattern_scale": 0.2}
+    for pattern, floor in ((checker, FLAT_PLANE_PSNR_DB), ({}, FLAT_INTERIOR_PSNR_DB)):
+        plane = shapes.make_shape("plane", size=(1.6, 1.2), spacing=0.02,
+                                  color=(0.8, 0.3, 0.2), **pattern)
+        surfels = Scene(camera=camera, models=[Model("plane", plane)])
+        gaussians = Scene(camera=camera,
+                          models=[Model("plane", None, capture=flat_capture(plane))])
+        alpha, surface = renderer.render(gaussians), renderer.render(surfels)
+        inside = surface[..., 3] > 0.999
+        assert alpha[..., 3][inside].min() > 0.99  # opaque where the plane is
+        value = psnr(alpha, surface) if pattern else psnr(alpha, surface, inside)
+        assert value >= floor, f"{value:.1f} dB"
+
+
+@pytest.mark.parametrize("focus", [2.7, math.inf])
+def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
+    """A blurred view's segments partition its sorted list; a slab holds splats of CoC radius
+    ALPHA_SHARP_FOOTPRINTS typical footprints and more, at most ALPHA_SLAB_COCS of their
+    largest CoC radius (scene units) apart in depth; sharp splats are runs of their own."""
+    lens = {"aperture_radius": 0.3, "focus_distance": focus}
+    scene = make_scene({"camera": CAMERA, "lens": lens, "model": [{"file": str(captures["3dgs"])}]})
+    splat_set = scene_splats(scene)
+    view = method_views(scene, splat_set.anchor, "splat", 1)[0]
+    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    slabs = alpha_slabs(splat_set, order, view)
+    segments = slabs.segments(len(order))
+    assert [s[0] for s in segments] == list(slabs.starts) and slabs.starts[0] == 0
+    assert sum(s[1] for s in segments) == len(order)
+    screen = splat_setup(splat_set.splats[order], view, sh=splat_set.sh[order])
+    coc_scene = screen.coc_radius_px * screen.view_depth / view.eta
+    footprint = typical_footprint_px(splat_set, order, screen.view_depth, view)
+    assert 0.5 < footprint < 5.0
+    sharp = screen.coc_radius_px < ALPHA_SHARP_FOOTPRINTS * footprint
+    assert 0 < sharp.sum() < len(order) if focus < math.inf else not sharp.any()
+    summed = 0
+    for first, count, is_slab in segments:
+        part = slice(first, first + count)
+        assert np.all(sharp[part] != is_slab)
+        if is_slab:
+            summed += 1
+            depth = screen.view_depth[part]
+            assert depth[-1] - depth[0] <= ALPHA_SLAB_COCS * coc_scene[part].max() * (1 + 1e-9)
+    assert summed >= 2
+    ids = slabs.slab_of(len(order))
+    assert np.array_equal(ids < 0, sharp)
+    empty = alpha_slabs(splat_set, order[:0], view)  # nothing in view: no segment
+    assert empty.segments(0) == [] and len(empty.slab_of(0)) == 0
+
+
+def test_blurred_view_of_nothing(renderer, captures):
+    """A blurred alpha view whose draw list is empty (the camera looks away): the background,
+    as the twin has it."""
+    camera = dict(CAMERA, look_at=[0.35, 1.25, 10.0])
+    scene = make_scene({"camera": camera, "lens": LENSES["blurred"],
+                        "render": {"background": [0.1, 0.2, 0.3]},
+                        "model": [{"file": str(captures["3dgs"])}]})
+    gpu = renderer.render(scene)
+    np.testing.assert_allclose(gpu[..., :3], np.broadcast_to([0.1, 0.2, 0.3], gpu[..., :3].shape),
+                               atol=1e-6)
+    np.testing.assert_allclose(gpu, render_reference(scene), atol=1e-6)
+
+
+def test_blurred_edge_over_a_background_beats_postfilter(renderer):
+    """scenes/partial_occlusion.toml with both planes as flat-Gaussian captures, at 160x120:
+    the blurred card's edge over the sharp wall, where the wall must show through. The fast
+    method (depth slabs, coverage-weighted) against accum 256, over the image and over the band
+    where the card alone covers 5-95 % of a pixel, beats postfilter, which has no colour for the
+    wall behind the card. Measured: 38.4 against 27.3 dB, band 32.9 against 20.0 dB (the global
+    "over" order of the veils before the slabs: 24.8 and 18.2 dB)."""
+    from dofsplat.scene.config import load_scene
+
+    surfels = apply_overrides(load_scene(REPO / "scenes" / "partial_occlusion.toml"),
+                              width=160, height=120)
+    scene = dataclasses.replace(surfels, models=[
+        dataclasses.replace(m, surfels=None, capture=flat_capture(m.surfels))
+        for m in surfels.models])
+    card = dataclasses.replace(scene, models=[m for m in scene.models if m.name == "card"])
+    coverage = accum_truth(renderer, card, 256)[..., 3]
+    band = (coverage > 0.05) & (coverage < 0.95)
+    assert band.sum() > 300
+    truth = accum_truth(renderer, scene, 256)
+    fast, post = renderer.render(scene), renderer.render(scene, method="postfilter")
+    assert psnr(fast, truth) > psnr(post, truth) + 6.0
+    assert psnr(fast, truth, band) > psnr(post, truth, band) + 6.0
 
 
 def test_alpha_view_stages(captures):

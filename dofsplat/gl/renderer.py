@@ -26,7 +26,6 @@ from dofsplat.gl.passes import (
     LayerTargets,
     ResolvePass,
     SetupPass,
-    SetupSpan,
     model_spans,
     read_texture,
     view_uniforms,
@@ -34,6 +33,7 @@ from dofsplat.gl.passes import (
 from dofsplat.gl.postfilter import PostfilterPass
 from dofsplat.pipeline import (
     DrawList,
+    alpha_slabs,
     depth_order,
     draw_list,
     layer_budget,
@@ -42,7 +42,7 @@ from dofsplat.pipeline import (
 )
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import max_coc_radius_px
-from dofsplat.screen_splats import DEFAULT_MATERIAL, ScreenSplats
+from dofsplat.screen_splats import ScreenSplats
 from dofsplat.splats import SplatSet, scene_splats
 from dofsplat.view import View
 
@@ -112,8 +112,8 @@ class Renderer:
 
     # --- one view ----------------------------------------------------------------------------
     def _render_alpha_view(self, scene: Scene, view: View):
-        """Sort the draw list by depth (CPU, timed into ``_sort_ms``), composite it in one pass.
-        Returns the alpha pass's targets and 1 (its one "layer")."""
+        """Sort the draw list by depth (CPU, timed into ``_sort_ms``, with a blurred view's
+        depth slabs), composite it. Returns the alpha pass's targets and 1 (its one "layer")."""
         splat_set = self._upload(scene)
         if self._geometry.chunks > 1:
             raise DofsplatError(f"alpha compositing of {len(splat_set)} splats: the records "
@@ -121,19 +121,16 @@ class Renderer:
         start = time.perf_counter()
         draw = draw_list(splat_set, view)
         order = depth_order(splat_set, draw.indices, view)
+        slabs = alpha_slabs(splat_set, order, view) if view.blurred else None
         self._sort_ms += 1e3 * (time.perf_counter() - start)
         # What the view drew (its count for the stats), in drawing order.
         self._last_draw = DrawList(order, draw.ranges, [len(order)])
         self._geometry.set_indices(order)
         self._level0_indices_uploaded = False  # the index buffer holds a sorted list now
-        # Set up in that order (transform feedback keeps it); alpha compositing uses no
-        # material (no culling by facing, no shading).
-        self.setup_pass.run(self._geometry, view, [SetupSpan(0, len(order), DEFAULT_MATERIAL)])
-        size = (view.width, view.height)
         if self._alpha_pass is None:
             self._alpha_pass = AlphaPass(self.ctx, self.layer_passes.disc_profile)
-        target = self._alpha_pass.run(self.setup_pass, view_uniforms(view), size,
-                                     scene.render.background)
+        target = self._alpha_pass.run(self.setup_pass, self._geometry, view, len(order),
+                                      scene.render.background, slabs)
         return target, 1
 
     def _render_view(self, scene: Scene, view: View, keep: ViewLayers | None = None):
