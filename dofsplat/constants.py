@@ -183,8 +183,9 @@ ALPHA_SLAB_COCS = 8.0
 #: that is what makes a blurred splat a veil: a CoC threshold of 2 px measured best at
 #: 160x120, 4 px at 320x240 (typical footprints ~1.4 and ~2.8 px).
 ALPHA_SHARP_FOOTPRINTS = 1.5
-#: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass.
-ALPHA_SLAB_COVERAGE_UNIT = 10
+#: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass (past the peel
+#: mask's tiles: splat_quad.vert declares that sampler in every program that draws quads).
+ALPHA_SLAB_COVERAGE_UNIT = 11
 
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the

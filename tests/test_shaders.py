@@ -5,6 +5,7 @@ import re
 
 import pytest
 
+from dofsplat import constants
 from dofsplat.constants import GLSL_DEFINES
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import shaders
@@ -62,3 +63,10 @@ def test_setup_output_structs_match_screen_splats():
     assert glsl == python
     assert set(SETUP_STRUCT_VARIABLES) == set(SETUP_STRUCTS)
 
+
+
+def test_texture_units_are_distinct():
+    # Every program that draws quads declares the peel mask's sampler beside its own: two
+    # samplers of one program on one unit would read the same texture.
+    units = {name: value for name, value in vars(constants).items() if name.endswith("_UNIT")}
+    assert len(set(units.values())) == len(units), units
