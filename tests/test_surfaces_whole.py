@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import make_scene, psnr
+from scipy.ndimage import binary_erosion
 from truth import accum_truth
 
 from dofsplat.bench.common import aperture_for_coc
@@ -74,3 +75,39 @@ def test_sharp_card_hides_a_blurred_wall(renderer):
     db = psnr(fast, truth)
     print(f"sharp card over blurred wall: splat vs accum(128) {db:.2f} dB")
     assert db >= 34.0
+
+
+@pytest.mark.xfail(strict=True, reason="open (issue 12): the hidden table shares the board's first "
+                   "layer and is averaged into it, in every pinhole view (docs/performance.md)")
+def test_hidden_table_stays_hidden_under_an_opaque_board(renderer):
+    """The chessboard's board and the table 0.06 below it, unlit, pinhole: inside the board the
+    frame should equal the board's frame alone (no point of the lens sees the table there). It
+    does not yet: the table's coarse splats (0.04 apart) at this grazing angle have a
+    same-surface range (widened by the viewing angle for fringe fragments at their centre's
+    depth) of about the gap, so they join the board's first layer and the resolve averages them
+    into it, in every pinhole view and so in accum too (docs/performance.md, the chessboard). A
+    range of one extent for fragments on their splat's tangent plane passed this (0.005) but
+    split the surfaces of blurred views: the default scene at a 32 px CoC fell from 32.6 to
+    25.6 dB against accum 256 (160x120)."""
+    def scene(with_table: bool):
+        models = [{"shape": "plane", "size": [3.0, 3.0], "spacing": 0.02, "pattern": "checker",
+                   "pattern_scale": 0.375, "color": [0.78, 0.66, 0.45],
+                   "color2": [0.22, 0.11, 0.05]}]
+        if with_table:
+            models.append({"shape": "plane", "size": [5.0, 5.0], "spacing": 0.04,
+                           "color": [0.16, 0.1, 0.07], "translate": [0.0, -0.06, 0.0]})
+        return make_scene({
+            "camera": {"position": [0, 0.8, 2.4], "look_at": [0, 0, 0], "fov_y": 40,
+                       "width": 80, "height": 60},
+            "render": {"shading": "unlit"}, "model": models})
+
+    board_alone = renderer.render(scene(False))
+    on_table = renderer.render(scene(True))
+    covered = board_alone[..., 3] > 0.9
+    # the board's interior: 2 px in from where its own frame's coverage falls off
+    interior = binary_erosion(covered, iterations=2)
+    assert interior.sum() > 1000
+    diff = np.quantile(np.abs(on_table[interior, :3] - board_alone[interior, :3]).max(axis=1), 0.9)
+    print(f"hidden table through the board: 90 % of the interior within {diff:.3f}")
+    # Measured 0.31 (the light squares pulled halfway to the table's colour; median 0.17).
+    assert diff <= 0.02
