@@ -220,8 +220,9 @@ def test_bench_ceiling_tiny_run(renderer, tmp_path):
     assert set(data["machine"]) >= MACHINE_KEYS
     pinhole, blurred = data["points"]
     assert (pinhole["blur"], blurred["blur"]) == ("pinhole", "blurred")
-    # the pinhole view spends its PINHOLE_LAYERS visibility passes, then one accumulation
-    assert pinhole["layers"] == PINHOLE_LAYERS and pinhole["splat_draws"] == PINHOLE_LAYERS + 1
+    # the pinhole view peels PINHOLE_LAYERS layers, the last unbounded (no visibility pass of
+    # its own), then accumulates them in one draw
+    assert pinhole["layers"] == PINHOLE_LAYERS and pinhole["splat_draws"] == PINHOLE_LAYERS
     assert blurred["layers"] > 1 and blurred["splat_draws"] > pinhole["splat_draws"]
     assert blurred["max_coc_px"] == pytest.approx(0.1 * 64, rel=0.1)
     for p in data["points"]:

@@ -41,7 +41,7 @@ from dofsplat.gl.context import on_own_context
 from dofsplat.gl.passes import read_texture
 from dofsplat.gl.renderer import Renderer
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.pipeline import layer_budget
+from dofsplat.pipeline import layer_budget, unbounded_last_layer
 from dofsplat.scene import Scene
 from dofsplat.scene.overrides import apply_overrides
 from dofsplat.view import View
@@ -126,9 +126,12 @@ def drawn_quads(renderer: Renderer, scene: Scene, view: View) -> tuple[np.ndarra
 
 def splat_draws(scene: Scene, view: View, layers: int) -> int:
     """Passes over every splat in our view: the visibility passes (one more than the layers
-    when the last one came back empty, i.e. the budget was not spent) and the accumulation
-    groups."""
-    visibility = layers + (1 if layers < layer_budget(scene, view.blurred) else 0)
+    when the last one came back empty, i.e. the budget was not spent; one fewer where the last
+    layer is unbounded, which has none) and the accumulation groups."""
+    budget = layer_budget(scene, view.blurred)
+    visibility = layers + (1 if layers < budget else 0)
+    if layers == budget and unbounded_last_layer(scene, view.blurred):
+        visibility -= 1
     return visibility + math.ceil(layers / LAYERS_PER_PASS)
 
 
