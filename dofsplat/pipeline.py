@@ -153,7 +153,8 @@ def typical_footprint_px(splat_set: SplatSet, order: np.ndarray, depth: np.ndarr
     return float(np.median(np.sqrt(sigma_px**2 + view.prefilter_variance)))
 
 
-def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlabs:
+def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
+                cut_phase: float = 0.0) -> AlphaSlabs:
     """The depth slabs of a blurred alpha view's sorted draw list ``order`` (depth_order()).
 
     Why: CoC-widened splats with lowered peaks are veils, and veils of one surface composited
@@ -165,7 +166,9 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlab
     radius in scene units a |1 - z/P|) passes an integer: every slab is ALPHA_SLAB_COCS CoC radii
     deep at its depth, and the cut is a pure function of depth (no greedy scan). Splats whose
     CoC radius is below ALPHA_SHARP_FOOTPRINTS typical footprints (typical_footprint_px();
-    around the focus plane) form runs of sharp splats.
+    around the focus plane) form runs of sharp splats. ``cut_phase`` (in slabs, [0, 1)) moves
+    every cut by that fraction of a slab: the renderer cuts at 0; tools/alpha_blur_variants.py
+    measures how much the image depends on where the cuts fall (docs/captures.md).
     """
     depth = _view_depths(splat_set, order, view)
     f = view.inverse_focus
@@ -183,7 +186,7 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View) -> AlphaSlab
     g = np.where(sharp, 0.0, g / (ALPHA_SLAB_COCS * max(aperture, 1e-300)))
     # A new segment where the slab, the side of the focus plane or the sharpness changes:
     # consecutive sharp splats form one run.
-    cell = np.floor(g)
+    cell = np.floor(g + cut_phase)
     if len(order) == 0:
         return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool))
     side = np.where(sharp, 2, near_side)  # a sharp run goes on across the focus plane

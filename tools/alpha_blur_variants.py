@@ -13,6 +13,12 @@ it prints the PSNR against "accum" with 256 lens samples of, on the GPU:
   every splat counts as sharp: one run, one draw);
 - ``postfilter``: the pinhole alpha image blurred;
 
+with ``--cut-phases``, the slabs with every cut moved by a quarter, a half and three quarters of
+a slab (``phase_0.25`` ...; the same slab depth, dofsplat.pipeline.alpha_slabs's ``cut_phase``)
+and ``phases_mean``, the mean of the four images (0 included): how much of the error is where
+the cuts fall (a surface crossing a cut is two slabs composited "over" each other), and what
+spreading the seams over the depth would give (soft slabs, unbuilt);
+
 and with ``--study``, in NumPy on the twin's fragments (keep the size small: 160x120 takes
 minutes), two rules that were measured and not kept:
 
@@ -25,17 +31,19 @@ minutes), two rules that were measured and not kept:
 Last, the flat-Gaussian capture of a checkered plane against the same plane as surfels in
 "surface" mode, pinhole (tests/test_alpha.py's case), and the same with one colour.
 
-    python tools/alpha_blur_variants.py [--size 320x240] [--study]
+    python tools/alpha_blur_variants.py [--size 320x240] [--study] [--cut-phases]
 """
 
 import argparse
 import dataclasses
+import functools
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+import dofsplat.gl.renderer
 import dofsplat.pipeline
 from dofsplat.bench.common import aperture_for_coc, log
 from dofsplat.bench.metrics import psnr
@@ -52,6 +60,8 @@ REPO = Path(__file__).resolve().parents[1]
 SCENES = ("capture_3dgs", "capture_2dgs", "capture_splat")
 COCS_PX = (8.0, 32.0)
 ACCUM_SAMPLES = 256
+#: The cut offsets (in slabs) of --cut-phases besides the renderer's own 0.
+CUT_PHASES = (0.25, 0.5, 0.75)
 #: The occlusion band: where the blurred card alone (accum) covers this much of a pixel, the
 #: wall behind it must show through (as in tools/bench_captures.py).
 BAND_COVERAGE = (0.05, 0.95)
@@ -140,7 +150,17 @@ def global_order_render(renderer, scene: Scene) -> np.ndarray:
         dofsplat.pipeline.ALPHA_SHARP_FOOTPRINTS = kept
 
 
-def measure(renderer, scene: Scene, label: str, study: bool,
+def cut_phase_render(renderer, scene: Scene, phase: float) -> np.ndarray:
+    """The fast method with every slab cut moved by ``phase`` slabs."""
+    kept = dofsplat.gl.renderer.alpha_slabs
+    dofsplat.gl.renderer.alpha_slabs = functools.partial(alpha_slabs, cut_phase=phase)
+    try:
+        return renderer.render(scene, method="splat")
+    finally:
+        dofsplat.gl.renderer.alpha_slabs = kept
+
+
+def measure(renderer, scene: Scene, label: str, study: bool, cut_phases: bool,
             band: np.ndarray | None = None) -> dict:
     """The PSNRs of the images against accum, over the image (and over ``band``)."""
     accum = renderer.render(scene, method="accum", samples=ACCUM_SAMPLES)
@@ -148,6 +168,10 @@ def measure(renderer, scene: Scene, label: str, study: bool,
     images = {"splat": renderer.render(scene, method="splat")}
     images["global"] = global_order_render(renderer, scene)
     images["postfilter"] = renderer.render(scene, method="postfilter")
+    if cut_phases:
+        shifted = {f"phase_{p:g}": cut_phase_render(renderer, scene, p) for p in CUT_PHASES}
+        images.update(shifted)
+        images["phases_mean"] = np.mean([images["splat"], *shifted.values()], axis=0)
     if study:
         splat_set = scene_splats(scene)
         view = method_views(scene, splat_set.anchor, "splat", 1)[0]
@@ -192,6 +216,8 @@ def main() -> int:
     parser.add_argument("--size", default="320x240", help="image size (WxH)")
     parser.add_argument("--study", action="store_true",
                         help="also the NumPy rules not kept (slow: use 160x120)")
+    parser.add_argument("--cut-phases", action="store_true",
+                        help="also the slabs with their cuts moved, and the mean of those images")
     args = parser.parse_args()
     from dofsplat.captures.samples import flat_capture
     from dofsplat.gl.renderer import Renderer
@@ -204,7 +230,7 @@ def main() -> int:
                                height=height)
         for coc in COCS_PX:
             measure(renderer, apply_overrides(base, aperture_radius=aperture_for_coc(base, coc)),
-                    f"{name} {coc:g} px", args.study)
+                    f"{name} {coc:g} px", args.study, args.cut_phases)
     surfels = apply_overrides(load_scene(REPO / "scenes" / "partial_occlusion.toml"),
                               width=width, height=height)
     occlusion = dataclasses.replace(surfels, models=[
@@ -214,7 +240,8 @@ def main() -> int:
                                models=[m for m in occlusion.models if m.name == "card"])
     coverage = renderer.render(card, method="accum", samples=ACCUM_SAMPLES)[..., 3]
     band = (coverage > BAND_COVERAGE[0]) & (coverage < BAND_COVERAGE[1])
-    measure(renderer, occlusion, "partial_occlusion (flat-Gaussian captures)", args.study, band)
+    measure(renderer, occlusion, "partial_occlusion (flat-Gaussian captures)", args.study,
+            args.cut_phases, band)
     flat_plane(renderer, (96, 72))
     return 0
 
