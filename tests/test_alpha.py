@@ -291,6 +291,33 @@ def test_blurred_edge_over_a_background_beats_postfilter(renderer):
     assert psnr(fast, truth, band) > psnr(post, truth, band) + 6.0
 
 
+def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
+    """A one-colour floor of flat Gaussians receding from the camera, blurred (focused far
+    behind it): it crosses several slab cuts, each two slabs covering parts of the pixels along
+    it. The seam rule (ALPHA_SEAM_SLACK) keeps it opaque wherever accum 64 has it opaque, on the
+    GPU and in the twin, where composited "over" at the seams (the rule off in the twin) the
+    coverage dips along them in streaks. Measured: min coverage 0.990 (ALPHA_MAX) against 0.80
+    with "over"."""
+    import dofsplat.reference.alpha
+
+    camera = Camera(position=(0.0, 0.5, 1.2), look_at=(0.0, 0.0, -0.5), fov_y=40.0,
+                    width=96, height=72)
+    plane = shapes.make_shape("plane", size=(2.4, 4.0), spacing=0.02, color=(0.8, 0.3, 0.2))
+    scene = Scene(camera=camera, lens=Lens(aperture_radius=0.05, focus_distance=10.0),
+                  models=[Model("floor", None, capture=flat_capture(plane))])
+    splat_set = scene_splats(scene)
+    view = method_views(scene, splat_set.anchor, "splat", 1)[0]
+    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    assert alpha_slabs(splat_set, order, view).summed.sum() >= 4
+    opaque = accum_truth(renderer, scene, 64)[..., 3] > 0.999
+    assert opaque.sum() > 2000
+    gpu = renderer.render(scene)
+    np.testing.assert_allclose(gpu, render_reference(scene), atol=1e-3)
+    assert gpu[..., 3][opaque].min() > 0.98
+    monkeypatch.setattr(dofsplat.reference.alpha, "_seam_alpha", lambda pixel, slab, a: a)
+    assert render_reference(scene)[..., 3][opaque].min() < 0.85
+
+
 def test_alpha_view_stages(captures):
     """The twin's alpha view: its rows are the draw list nearest first, and the depth target
     holds the composited opacity."""

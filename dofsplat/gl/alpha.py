@@ -43,16 +43,18 @@ class AlphaTarget:
 @dataclass
 class SlabTargets:
     """A depth slab's scratch targets (RGBA32F): its pinhole coverage sums (alpha, log(1 -
-    alpha)) and its blurred sums (w c, w) and (w z, 0, 0, 0)."""
+    alpha)) and its blurred sums (w c, w) and (w z, 0, 0, 0). Two colour sums, used by turns:
+    a slab's resolve reads the previous slab's too (its seam, alpha_slab_resolve.frag)."""
 
     coverage: moderngl.Texture
     coverage_fbo: moderngl.Framebuffer
-    color: moderngl.Texture
+    colors: tuple[moderngl.Texture, moderngl.Texture]
     depth: moderngl.Texture
-    sums_fbo: moderngl.Framebuffer
+    sums_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
 
     def release(self) -> None:
-        for obj in (self.coverage_fbo, self.sums_fbo, self.coverage, self.color, self.depth):
+        for obj in (self.coverage_fbo, *self.sums_fbos, self.coverage, *self.colors,
+                    self.depth):
             obj.release()
 
 
@@ -95,10 +97,10 @@ class AlphaPass:
 
     def _slab_target(self, size: tuple[int, int]) -> SlabTargets:
         if size not in self._slab_targets:
-            coverage, color, depth = (self._texture(size) for _ in range(3))
+            coverage, depth, *colors = (self._texture(size) for _ in range(4))
             self._slab_targets[size] = SlabTargets(
-                coverage, self.ctx.framebuffer([coverage]), color, depth,
-                self.ctx.framebuffer([color, depth]))
+                coverage, self.ctx.framebuffer([coverage]), (colors[0], colors[1]), depth,
+                tuple(self.ctx.framebuffer([c, depth]) for c in colors))
         return self._slab_targets[size]
 
     def run(self, setup: SetupPass, geometry: SplatGeometry, view: View, count: int,
@@ -121,11 +123,13 @@ class AlphaPass:
         # kernel).
         pinhole = dataclasses.replace(view, coc_per_inverse_depth=0.0)
         segments = [(0, count, False)] if slabs is None else slabs.segments(count)
+        turn, after_slab = 0, False  # the colour sums this slab takes; the segment before it
         for first, n, summed in segments:
             if n == 0:
                 continue
             span = [SetupSpan(first, n, DEFAULT_MATERIAL)]  # captures: no facing, no shading
             if not summed:
+                after_slab = False
                 setup.run(geometry, view, span)
                 target.fbo.use()
                 ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
@@ -138,16 +142,19 @@ class AlphaPass:
             scratch.coverage_fbo.clear(0.0, 0.0, 0.0, 0.0)
             setup.draw_quads(self.coverage_program, frame_values)
             setup.run(geometry, view, span)
-            scratch.sums_fbo.use()
-            scratch.sums_fbo.clear(0.0, 0.0, 0.0, 0.0)
+            scratch.sums_fbos[turn].use()
+            scratch.sums_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
             scratch.coverage.use(location=ALPHA_SLAB_COVERAGE_UNIT)
             setup.draw_quads(self.sums_program, frame_values)
             target.fbo.use()
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
-            scratch.color.use(location=0)
+            scratch.colors[turn].use(location=0)
             scratch.depth.use(location=1)
-            set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1})
+            scratch.colors[1 - turn].use(location=2)
+            set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2,
+                                        "after_slab": after_slab})
             self.resolve_vao.render(moderngl.TRIANGLES, vertices=3)
+            turn, after_slab = 1 - turn, True
         target.fbo.use()
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
         ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)

@@ -12,13 +12,15 @@ the same sums up to float32.
 A blurred view composites by the segments of ``dofsplat.pipeline.alpha_slabs``: sharp splats
 one by one as above; the splats of a depth slab summed per pixel, each fragment weighted
 w = α·γ (γ: the slab's own pinhole coverage per unit α at the splat's centre pixel), into one
-entry of colour Σ w c / Σ w and opacity min(Σ w, ALPHA_MAX), composited "over" in the slab's
-place.
+entry of colour Σ w c / Σ w and opacity a = min(Σ w, ALPHA_MAX), composited "over" in the
+slab's place, except at a seam: right behind the previous slab's entry p at the pixel, its
+coverage is (1 - m p) a (at most ALPHA_MAX - p), m = clamp((p + a - 1) / ALPHA_SEAM_SLACK, 0, 1),
+instead of "over"'s (1 - p) a (alpha_slab_resolve.frag).
 """
 
 import numpy as np
 
-from dofsplat.constants import ALPHA_MAX
+from dofsplat.constants import ALPHA_MAX, ALPHA_SEAM_SLACK
 from dofsplat.pipeline import AlphaSlabs
 from dofsplat.reference.passes import Fragments
 from dofsplat.screen_splats import ScreenSplats
@@ -76,8 +78,9 @@ def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
         slab = slabs.slab_of(len(screen.opacity))
         gamma = slab_coverage_weights(pinhole, screen, slab, view)
         row = frags.splat[sequence]
-        pixel, alpha, color, depth = _sum_slabs(pixel, slab[row], alpha * gamma[row], color,
-                                                depth)
+        pixel, entry_slab, alpha, color, depth = _sum_slabs(pixel, slab[row],
+                                                            alpha * gamma[row], color, depth)
+        alpha = _seam_alpha(pixel, entry_slab, alpha)
     # Transmittance in front of each entry: the product of (1 - alpha) of the entries before
     # it at its pixel, as a running sum of logs restarted at each pixel (alpha <= ALPHA_MAX < 1).
     log_keep = np.log1p(-alpha)
@@ -103,7 +106,8 @@ def _sum_slabs(pixel: np.ndarray, slab: np.ndarray, w: np.ndarray, color: np.nda
                depth: np.ndarray) -> tuple[np.ndarray, ...]:
     """Fragments ordered per pixel (draw order within it) -> entries: a sharp splat's fragment
     (slab -1) stays one entry with its alpha (w, γ = 1 there), the run of fragments of one slab
-    at a pixel becomes one entry (min(Σ w, ALPHA_MAX), Σ w c / Σ w, Σ w z / Σ w)."""
+    at a pixel becomes one entry (min(Σ w, ALPHA_MAX), Σ w c / Σ w, Σ w z / Σ w); with each
+    entry its slab."""
     single = slab < 0
     opens = np.r_[True, (pixel[1:] != pixel[:-1]) | (slab[1:] != slab[:-1])] | single
     entry = np.cumsum(opens) - 1
@@ -114,5 +118,18 @@ def _sum_slabs(pixel: np.ndarray, slab: np.ndarray, w: np.ndarray, color: np.nda
                              for c in range(3)], axis=1) / safe
     summed_depth = np.bincount(entry, w * depth, minlength=count) / safe[:, 0]
     keep = total > 0.0  # the resolve pass discards a pixel whose slab sums to 0
-    return (pixel[opens][keep], np.minimum(total, ALPHA_MAX)[keep], summed_color[keep],
-            summed_depth[keep])
+    return (pixel[opens][keep], slab[opens][keep], np.minimum(total, ALPHA_MAX)[keep],
+            summed_color[keep], summed_depth[keep])
+
+
+def _seam_alpha(pixel: np.ndarray, slab: np.ndarray, coverage: np.ndarray) -> np.ndarray:
+    """The alpha each entry is composited "over" with: its coverage, except for a slab's entry
+    right behind the previous slab's at its pixel (a seam), which is added to that one where
+    their coverages p + a <= 1, "over" it where p + a >= 1 + ALPHA_SEAM_SLACK, in between in
+    proportion (alpha_slab_resolve.frag)."""
+    seam = np.r_[False, (pixel[1:] == pixel[:-1]) & (slab[:-1] >= 0)
+                 & (slab[1:] == slab[:-1] + 1)]
+    p = np.r_[0.0, coverage[:-1]]
+    over = np.clip((p + coverage - 1.0) / ALPHA_SEAM_SLACK, 0.0, 1.0)
+    merged = np.maximum(np.minimum((1.0 - over * p) * coverage, ALPHA_MAX - p), 0.0) / (1.0 - p)
+    return np.where(seam, merged, coverage)
