@@ -191,7 +191,7 @@ ALPHA_SLAB_COVERAGE_UNIT = 10
 #: is composited "over" only in proportion m = clamp((p + a - 1) / ALPHA_SEAM_SLACK, 0, 1) and
 #: otherwise added (coverage p + (1 - m p) a, at most ALPHA_MAX); a surface behind an opaque one
 #: stays hidden by that cap. Measured (tools/alpha_blur_variants.py, 320x240, the three sample
-#: captures; "over" at every seam before): 8 px +0.2 to +0.7 dB, 32 px +2.0 to +3.6 dB, the
+#: captures; "over" at every seam before): 8 px +0.2 to +0.7 dB, 32 px +2.0 to +3.5 dB, the
 #: occlusion scene unchanged, the gain kept with the cuts moved by 1/4-3/4 slab in 20 of 24
 #: cases. The slack: pieces of one surface sum to up to ~1.2-1.4 at a cut (gamma at the cut's
 #: splats, whose slab covers them partly, is high), which 0.25 still composited half "over"
