@@ -185,19 +185,16 @@ ALPHA_SLAB_COCS = 8.0
 ALPHA_SHARP_FOOTPRINTS = 1.5
 #: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass.
 ALPHA_SLAB_COVERAGE_UNIT = 10
-#: Seams between adjacent slabs (alpha_slab_resolve.frag): a surface crossing a cut is two
-#: slabs, each covering part of a pixel, whose coverages p (front) and a add to about 1, where
-#: "over" gives p + a - p a: streaks along a receding floor. So a slab right behind another one
-#: is composited "over" only in proportion m = clamp((p + a - 1) / ALPHA_SEAM_SLACK, 0, 1) and
-#: otherwise added (coverage p + (1 - m p) a, at most ALPHA_MAX); a surface behind an opaque one
-#: stays hidden by that cap. Measured (tools/alpha_blur_variants.py, 320x240, the three sample
-#: captures; "over" at every seam before): 8 px +0.2 to +0.7 dB, 32 px +2.0 to +3.5 dB, the
-#: occlusion scene unchanged, the gain kept with the cuts moved by 1/4-3/4 slab in 20 of 24
-#: cases. The slack: pieces of one surface sum to up to ~1.2-1.4 at a cut (gamma at the cut's
-#: splats, whose slab covers them partly, is high), which 0.25 still composited half "over"
-#: (tests/test_alpha.py's receding floor: min coverage 0.86; 1.0: 0.99, "over" 0.80); 0.25,
-#: 0.5, 1 and 2 within 0.05 dB of each other on the samples.
-ALPHA_SEAM_SLACK = 1.0
+#: ... and the previous slab's, at a seam (a slab right behind another one): the share of a
+#: splat the previous slab leaves uncovered in the pinhole view at its centre is beside it,
+#: added to it, not composited "over" it (alpha_slab_sums.frag, alpha_slab_resolve.frag). Why: a
+#: surface crossing a cut is two slabs side by side, which "over" gave streaks along a receding
+#: floor. Measured (tools/alpha_blur_variants.py, the three sample captures, 8 / 32 px; "over"
+#: at every seam before): 320x240 +0.4 to +0.8 / +2.1 to +4.0 dB, 160x120 +0.7 to +1.6 / -0.2
+#: to +0.4 dB; a rule from the coverages alone (added where they sum to about 1, "over" where
+#: to about 2) measured less (160x120 .splat 32 px -2.0 dB: a sphere's near and far halves,
+#: each covering part of its blurred rim, were added).
+ALPHA_PREVIOUS_COVERAGE_UNIT = 11
 
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the
@@ -259,7 +256,6 @@ GLSL_DEFINES: dict[str, float | int] = {
     "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,
     "MAX_LIGHTS": MAX_LIGHTS,
     "ALPHA_MAX": ALPHA_MAX,
-    "ALPHA_SEAM_SLACK": ALPHA_SEAM_SLACK,
     "SH_TABLE_WIDTH": SH_TABLE_WIDTH,
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
     "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,

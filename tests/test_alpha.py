@@ -294,10 +294,11 @@ def test_blurred_edge_over_a_background_beats_postfilter(renderer):
 def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
     """A one-colour floor of flat Gaussians receding from the camera, blurred (focused far
     behind it): it crosses several slab cuts, each two slabs covering parts of the pixels along
-    it. The seam rule (ALPHA_SEAM_SLACK) keeps it opaque wherever accum 64 has it opaque, on the
-    GPU and in the twin, where composited "over" at the seams (the rule off in the twin) the
-    coverage dips along them in streaks. Measured: min coverage 0.990 (ALPHA_MAX) against 0.80
-    with "over"."""
+    it. The seam rule (alpha_slab_resolve.frag: a slab's share beside the previous one added to
+    it) keeps it opaque where accum 64 has it opaque, on the GPU and in the twin, but for a few
+    pixels at one cut (splats overlapping across it count as behind); composited "over" at the
+    seams (the rule off in the twin), it dips along every cut in streaks. Measured: below 0.97
+    at 3.0 % of those pixels, min 0.91, against 43 % and 0.80 with "over"."""
     import dofsplat.reference.alpha
 
     camera = Camera(position=(0.0, 0.5, 1.2), look_at=(0.0, 0.0, -0.5), fov_y=40.0,
@@ -313,9 +314,12 @@ def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
     assert opaque.sum() > 2000
     gpu = renderer.render(scene)
     np.testing.assert_allclose(gpu, render_reference(scene), atol=1e-3)
-    assert gpu[..., 3][opaque].min() > 0.98
-    monkeypatch.setattr(dofsplat.reference.alpha, "_seam_alpha", lambda pixel, slab, a: a)
-    assert render_reference(scene)[..., 3][opaque].min() < 0.85
+    coverage = gpu[..., 3][opaque]
+    assert coverage.min() > 0.88 and (coverage < 0.97).mean() < 0.05
+    monkeypatch.setattr(dofsplat.reference.alpha, "_seam_alpha",
+                        lambda pixel, slab, a, beside: a)
+    over = render_reference(scene)[..., 3][opaque]
+    assert over.min() < 0.85 and (over < 0.97).mean() > 0.3
 
 
 def test_alpha_view_stages(captures):

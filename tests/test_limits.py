@@ -33,11 +33,11 @@ def test_frame_memory_counts_each_target():
     assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 8 + 16
                                                                                   + 80 + 24)
     # alpha compositing (captures): its two RGBA32F targets instead of layers, and under
-    # "splat" the depth slabs' four RGBA32F scratch targets (two colour sums, by turns)
+    # "splat" the depth slabs' five RGBA32F scratch targets (coverage and colour sums two each)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "accum",
                                      alpha_compositing=True) == 100 * (32 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "splat",
-                                     alpha_compositing=True) == 100 * (32 + 64 + 16 + 80)
+                                     alpha_compositing=True) == 100 * (32 + 80 + 16 + 80)
 
 
 def test_memory_check():

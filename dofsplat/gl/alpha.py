@@ -6,7 +6,11 @@ from dataclasses import dataclass
 
 import moderngl
 
-from dofsplat.constants import ALPHA_SLAB_COVERAGE_UNIT, DISC_PROFILE_UNIT
+from dofsplat.constants import (
+    ALPHA_PREVIOUS_COVERAGE_UNIT,
+    ALPHA_SLAB_COVERAGE_UNIT,
+    DISC_PROFILE_UNIT,
+)
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.passes import SetupPass, SetupSpan, view_uniforms
 from dofsplat.gl.shaders import load_program, set_uniforms
@@ -43,17 +47,18 @@ class AlphaTarget:
 @dataclass
 class SlabTargets:
     """A depth slab's scratch targets (RGBA32F): its pinhole coverage sums (alpha, log(1 -
-    alpha)) and its blurred sums (w c, w) and (w z, 0, 0, 0). Two colour sums, used by turns:
-    a slab's resolve reads the previous slab's too (its seam, alpha_slab_resolve.frag)."""
+    alpha)) and its blurred sums (w c, w) and (w z, w t, 0, 0). Two coverage and two colour
+    sums, used by turns: a slab's blurred pass reads the previous slab's coverage and its
+    resolve the previous slab's colour sums (its seam, alpha_slab_resolve.frag)."""
 
-    coverage: moderngl.Texture
-    coverage_fbo: moderngl.Framebuffer
+    coverages: tuple[moderngl.Texture, moderngl.Texture]
+    coverage_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
     colors: tuple[moderngl.Texture, moderngl.Texture]
     depth: moderngl.Texture
     sums_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
 
     def release(self) -> None:
-        for obj in (self.coverage_fbo, *self.sums_fbos, self.coverage, *self.colors,
+        for obj in (*self.coverage_fbos, *self.sums_fbos, *self.coverages, *self.colors,
                     self.depth):
             obj.release()
 
@@ -67,7 +72,9 @@ class AlphaPass:
     (dofsplat.pipeline.alpha_slabs): a run of sharp splats is drawn the same way; a depth slab
     is drawn twice into scratch targets, unblurred (alpha_slab_coverage.frag: its own pinhole
     coverage) and blurred (alpha_slab_sums.frag: alpha weighted by that coverage per unit
-    alpha), and its normalised sums composited as one (alpha_slab_resolve.frag)."""
+    alpha), and its normalised sums composited as one (alpha_slab_resolve.frag; right behind
+    another slab, the share of it beside that one in the pinhole view added to it, not
+    composited "over" it: its seam)."""
 
     def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
         self.ctx = ctx
@@ -97,9 +104,10 @@ class AlphaPass:
 
     def _slab_target(self, size: tuple[int, int]) -> SlabTargets:
         if size not in self._slab_targets:
-            coverage, depth, *colors = (self._texture(size) for _ in range(4))
+            depth, *pairs = (self._texture(size) for _ in range(5))
+            coverages, colors = (pairs[0], pairs[1]), (pairs[2], pairs[3])
             self._slab_targets[size] = SlabTargets(
-                coverage, self.ctx.framebuffer([coverage]), (colors[0], colors[1]), depth,
+                coverages, tuple(self.ctx.framebuffer([c]) for c in coverages), colors, depth,
                 tuple(self.ctx.framebuffer([c, depth]) for c in colors))
         return self._slab_targets[size]
 
@@ -118,7 +126,8 @@ class AlphaPass:
         ctx.blend_equation = moderngl.FUNC_ADD
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
         frame_values = {**view_uniforms(view), "disc_profile_table": DISC_PROFILE_UNIT,
-                        "slab_coverage": ALPHA_SLAB_COVERAGE_UNIT}
+                        "slab_coverage": ALPHA_SLAB_COVERAGE_UNIT,
+                        "previous_coverage": ALPHA_PREVIOUS_COVERAGE_UNIT}
         # A slab's pinhole pass: the same splats set up without CoC blur (peak opacity, sharp
         # kernel).
         pinhole = dataclasses.replace(view, coc_per_inverse_depth=0.0)
@@ -138,14 +147,15 @@ class AlphaPass:
             scratch = self._slab_target(size)
             ctx.blend_func = moderngl.ONE, moderngl.ONE
             setup.run(geometry, pinhole, span)
-            scratch.coverage_fbo.use()
-            scratch.coverage_fbo.clear(0.0, 0.0, 0.0, 0.0)
+            scratch.coverage_fbos[turn].use()
+            scratch.coverage_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
             setup.draw_quads(self.coverage_program, frame_values)
             setup.run(geometry, view, span)
             scratch.sums_fbos[turn].use()
             scratch.sums_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
-            scratch.coverage.use(location=ALPHA_SLAB_COVERAGE_UNIT)
-            setup.draw_quads(self.sums_program, frame_values)
+            scratch.coverages[turn].use(location=ALPHA_SLAB_COVERAGE_UNIT)
+            scratch.coverages[1 - turn].use(location=ALPHA_PREVIOUS_COVERAGE_UNIT)
+            setup.draw_quads(self.sums_program, {**frame_values, "after_slab": after_slab})
             target.fbo.use()
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
             scratch.colors[turn].use(location=0)

@@ -39,11 +39,10 @@ ACCUM_SUM_BYTES = 32
 #: Alpha compositing's two RGBA32F targets (colour and opacity; the opacity-weighted depth), in
 #: place of the layers (dofsplat.gl.alpha.AlphaTarget).
 ALPHA_TARGET_BYTES = 16 + 16
-#: ... and under "splat" (a blurred view's depth slabs) the slab's four RGBA32F scratch
-#: targets: its pinhole coverage sums, its blurred colour sums (two, by turns: a slab reads the
-#: previous one's at its seam) and depth sums
-#: (dofsplat.gl.alpha.SlabTargets).
-ALPHA_SLAB_BYTES = 4 * 16
+#: ... and under "splat" (a blurred view's depth slabs) the slab's five RGBA32F scratch
+#: targets: its pinhole coverage sums and its blurred colour sums (two of each, by turns: a
+#: slab reads the previous one's at its seam) and depth sums (dofsplat.gl.alpha.SlabTargets).
+ALPHA_SLAB_BYTES = 5 * 16
 MEMINFO = Path("/proc/meminfo")
 
 
