@@ -187,13 +187,14 @@ ALPHA_SHARP_FOOTPRINTS = 1.5
 ALPHA_SLAB_COVERAGE_UNIT = 10
 #: ... and the previous slab's, at a seam (a slab right behind another one): the share of a
 #: splat the previous slab leaves uncovered in the pinhole view at its centre is beside it,
-#: added to it, not composited "over" it (alpha_slab_sums.frag, alpha_slab_resolve.frag). Why: a
-#: surface crossing a cut is two slabs side by side, which "over" gave streaks along a receding
-#: floor. Measured (tools/alpha_blur_variants.py, the three sample captures, 8 / 32 px; "over"
-#: at every seam before): 320x240 +0.4 to +0.8 / +2.1 to +4.0 dB, 160x120 +0.7 to +1.6 / -0.2
-#: to +0.4 dB; a rule from the coverages alone (added where they sum to about 1, "over" where
-#: to about 2) measured less (160x120 .splat 32 px -2.0 dB: a sphere's near and far halves,
-#: each covering part of its blurred rim, were added).
+#: added to it, not composited "over" it (alpha_slab_sums.frag, alpha_slab_resolve.frag). Why:
+#: a surface crossing a cut is two slabs side by side, which "over" gave streaks along a
+#: receding floor. Measured (tools/alpha_blur_variants.py, the three sample captures, 8 / 32 px;
+#: "over" at every seam before): 320x240 +0.3 to +0.8 / +2.0 to +4.0 dB (better at each of 24
+#: cuts moved by 1/4-3/4 slab), 160x120 +0.7 to +1.6 / -0.2 to +0.4 dB; a rule from the
+#: coverages alone (added where they sum to about 1, "over" where to about 2) measured less
+#: (160x120 .splat 32 px -2.0 dB: a sphere's near and far halves, each covering part of its
+#: blurred rim, were added).
 ALPHA_PREVIOUS_COVERAGE_UNIT = 11
 
 # --- Level of detail -------------------------------------------------------------------------
