@@ -1,16 +1,17 @@
-// The screen quad of one set-up splat, drawn instanced (4-vertex triangle strip per instance)
-// by every visibility, accumulation and alpha pass: its attributes are one row of the setup
-// pass's buffer (SetupPass, the outputs of splat.vert), so the per-splat setup runs once per
-// view however many passes draw the splat. The quad is the conservative bound (disc + 3 sigmas),
-// at window depth MASK_VISIBILITY_QUAD_DEPTH, which the peel mask's depth test compares
-// (dofsplat.constants MASK_*); the fragments get the splat's SplatFragmentInputs unchanged
-// (splat_fragment.glsl).
+// The vertex stage of every visibility, accumulation and alpha pass: one point per set-up
+// splat, whose attributes are one row of the setup pass's buffer (SetupPass, the outputs of
+// splat.vert), so the per-splat setup runs once per view however many passes draw the splat.
+// It decides whether the splat's quad can touch an open pixel of the peel mask and hands the
+// splat on to splat_quad.geom, which emits the quad. A point and a geometry shader, not an
+// instanced 4-vertex strip: on llvmpipe the instanced quads made a 1M-surfel pinhole frame 8 %
+// slower than the per-pass setup before them, the points 3 % (512x512; 400x300 default scene:
+// pinhole 0.98x / 1.03x, blurred 1.02x / 1.05x the per-pass setup's speed; one interleaved
+// run of the three, docs/design-notes.md).
 #include "common.glsl"
 
 // Whether the pass tests its quads against the peel mask (depth test LESS: passes where the
 // quad's depth lies below the mask's); if so, a quad over none of whose mask tiles
-// (peel_tiles.frag: the greatest mask value per tile) lies above it is moved out of the view,
-// not rasterised.
+// (peel_tiles.frag: the greatest mask value per tile) lies above it is not emitted.
 uniform bool mask_test;
 uniform sampler2D mask_tiles;
 
@@ -31,7 +32,9 @@ in vec2 in_coc_weight_slope;
 // Of SplatQuadInputs, the bound.
 in vec2 in_half_extent_px;
 
-flat out SplatFragmentInputs fs_splat;
+out SplatFragmentInputs vs_splat;
+out vec2 vs_half_extent_px;
+out float vs_drawn;  // 1: the quad may touch an open pixel of the mask (always without a mask)
 
 // Whether some pixel of the window rectangle lo_px .. hi_px may pass the pass's mask test.
 bool may_pass_mask(vec2 lo_px, vec2 hi_px) {
@@ -49,14 +52,10 @@ bool may_pass_mask(vec2 lo_px, vec2 hi_px) {
 }
 
 void main() {
-    if (!may_pass_mask(in_center_px - in_half_extent_px, in_center_px + in_half_extent_px)) {
-        gl_Position = vec4(2.0, 2.0, 2.0, 1.0);  // outside the clip volume: nothing drawn
-        return;
-    }
-    vec2 side = vec2(gl_VertexID & 1, gl_VertexID >> 1) * 2.0 - 1.0;
-    vec2 px = in_center_px + side * in_half_extent_px;
-    gl_Position = vec4(2.0 * px / viewport_px - 1.0, 2.0 * MASK_VISIBILITY_QUAD_DEPTH - 1.0, 1.0);
-    fs_splat = SplatFragmentInputs(in_center_px, in_conic, in_amplitude, in_color, in_opacity,
+    vs_drawn = may_pass_mask(in_center_px - in_half_extent_px, in_center_px + in_half_extent_px)
+        ? 1.0 : 0.0;
+    vs_half_extent_px = in_half_extent_px;
+    vs_splat = SplatFragmentInputs(in_center_px, in_conic, in_amplitude, in_color, in_opacity,
                                    in_view_depth, in_depth_range, in_merge_range,
                                    in_eye_position, in_eye_axis_u, in_eye_axis_v,
                                    in_disc_radius_sigmas, in_coc_weight_slope);

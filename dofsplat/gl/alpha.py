@@ -12,7 +12,7 @@ from dofsplat.constants import (
     DISC_PROFILE_UNIT,
 )
 from dofsplat.gl.geometry import SplatGeometry
-from dofsplat.gl.passes import SetupPass, SetupSpan, view_uniforms
+from dofsplat.gl.passes import QUAD_STAGES, SetupPass, SetupSpan, view_uniforms
 from dofsplat.gl.shaders import load_program, set_uniforms
 from dofsplat.pipeline import AlphaSlabs
 from dofsplat.screen_splats import DEFAULT_MATERIAL
@@ -80,7 +80,7 @@ class AlphaPass:
         self.ctx = ctx
         self.disc_profile = disc_profile
         self.program, self.coverage_program, self.sums_program = (
-            load_program(ctx, vertex="splat_quad.vert", fragment=f"{name}.frag")
+            load_program(ctx, fragment=f"{name}.frag", **QUAD_STAGES)
             for name in ("alpha_composite", "alpha_slab_coverage", "alpha_slab_sums"))
         self.resolve = load_program(ctx, vertex="fullscreen.vert",
                                     fragment="alpha_slab_resolve.frag")

@@ -40,6 +40,8 @@ SETUP_ROW_BYTES = 4 * SETUP_FLOATS
 #: Rows of one setup buffer: below MAX_BUFFER_BYTES, like the splat records (llvmpipe fetches
 #: attributes with 32-bit offsets), so a view of more splats sets them up into several.
 SETUP_ROWS_PER_BUFFER = MAX_BUFFER_BYTES // SETUP_ROW_BYTES
+#: The stages before the fragment shader of every pass that draws set-up splats.
+QUAD_STAGES = {"vertex": "splat_quad.vert", "geometry": "splat_quad.geom"}
 
 
 def view_uniforms(view: View) -> dict[str, object]:
@@ -86,7 +88,7 @@ class SetupPass:
     """The setup stage (splat.vert) of one view, run once for every pass that draws its splats:
     transform feedback writes each splat's row of setup outputs (SETUP_VARYINGS) into GPU
     buffers, the culled splats compacted away (setup_compact.geom) in draw-list order. The
-    visibility, accumulation and alpha passes then draw one instanced quad per row
+    visibility, accumulation and alpha passes then draw one quad per row (a point splat_quad.geom expands)
     (``draw_quads``). The buffers are kept and grown across views."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
@@ -150,14 +152,13 @@ class SetupPass:
         set_uniforms(program, frame_values)
         for k, count in enumerate(self.counts):
             if count:
-                self._vertex_array(program, k).render(moderngl.TRIANGLE_STRIP, vertices=4,
-                                                      instances=count)
+                self._vertex_array(program, k).render(moderngl.POINTS, vertices=count)
 
     def _vertex_array(self, program: moderngl.Program, k: int) -> moderngl.VertexArray:
         key = (id(program), k)
         if key not in self._arrays:
             # The setup outputs the program reads as attributes (in_ + the name), the others
-            # skipped: one instance per row.
+            # skipped: one point per row.
             layout, attributes = [], []
             for output in SETUP_OUTPUTS:
                 name = f"in_{output.name}"
@@ -167,7 +168,7 @@ class SetupPass:
                 else:
                     layout.append(f"{4 * output.width}x")
             self._arrays[key] = self.ctx.vertex_array(
-                program, [(self.buffers[k], " ".join(layout) + "/i", *attributes)])
+                program, [(self.buffers[k], " ".join(layout), *attributes)])
         return self._arrays[key]
 
     def _release_buffers(self) -> None:
@@ -291,8 +292,7 @@ class LayerPasses:
             if layers_per_pass:
                 defines["LAYERS_PER_PASS"] = layers_per_pass
             self.programs[key] = load_program(
-                self.ctx, vertex="splat_quad.vert", fragment=fragment, defines=defines,
-            )
+                self.ctx, fragment=fragment, defines=defines, **QUAD_STAGES)
         return self.programs[key]
 
     def visibility(self, targets: LayerTargets, i: int, setup: SetupPass, frame_values: dict,
