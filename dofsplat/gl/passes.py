@@ -88,8 +88,8 @@ class SetupPass:
     """The setup stage (splat.vert) of one view, run once for every pass that draws its splats:
     transform feedback writes each splat's row of setup outputs (SETUP_VARYINGS) into GPU
     buffers, the culled splats compacted away (setup_compact.geom) in draw-list order. The
-    visibility, accumulation and alpha passes then draw one quad per row (a point splat_quad.geom expands)
-    (``draw_quads``). The buffers are kept and grown across views."""
+    visibility, accumulation and alpha passes then draw one quad per row, a point that
+    splat_quad.geom expands (``draw_quads``). The buffers are kept and grown across views."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
