@@ -38,13 +38,11 @@ from dofsplat.errors import DofsplatError
 from dofsplat.io import model_kind
 from dofsplat.pipeline import (
     alpha_slabs,
-    depth_order,
-    draw_list,
     method_views,
     typical_footprint_px,
 )
 from dofsplat.reference import render_reference, splat_setup
-from dofsplat.reference.render import render_view
+from dofsplat.reference.render import alpha_order, render_view
 from dofsplat.scene import Model, Scene
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.config import apply_overrides
@@ -228,7 +226,7 @@ def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
     scene = make_scene({"camera": CAMERA, "lens": lens, "model": [{"file": str(captures["3dgs"])}]})
     splat_set = scene_splats(scene)
     view = method_views(scene, splat_set.anchor, "splat", 1)[0]
-    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    order = alpha_order(splat_set, view)
     slabs = alpha_slabs(splat_set, order, view)
     segments = slabs.segments(len(order))
     assert [s[0] for s in segments] == list(slabs.starts) and slabs.starts[0] == 0
@@ -308,7 +306,7 @@ def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
                   models=[Model("floor", None, capture=flat_capture(plane))])
     splat_set = scene_splats(scene)
     view = method_views(scene, splat_set.anchor, "splat", 1)[0]
-    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    order = alpha_order(splat_set, view)
     assert alpha_slabs(splat_set, order, view).summed.sum() >= 4
     opaque = accum_truth(renderer, scene, 64)[..., 3] > 0.999
     assert opaque.sum() > 2000

@@ -48,9 +48,9 @@ import dofsplat.pipeline
 from dofsplat.bench.common import aperture_for_coc, log
 from dofsplat.bench.metrics import psnr
 from dofsplat.constants import ALPHA_MAX
-from dofsplat.pipeline import alpha_slabs, depth_order, draw_list, method_views
+from dofsplat.pipeline import alpha_slabs, method_views
 from dofsplat.reference.passes import Fragments, rasterize
-from dofsplat.reference.render import alpha_screen_splats
+from dofsplat.reference.render import alpha_order, alpha_screen_splats
 from dofsplat.scene import Scene
 from dofsplat.screen_splats import ScreenSplats
 from dofsplat.splats import SplatSet, scene_splats
@@ -91,7 +91,7 @@ def _image(flat: np.ndarray, view: View) -> np.ndarray:
 def colour_only_image(splat_set: SplatSet, frags: Fragments, screen: ScreenSplats, view: View,
                       background: np.ndarray) -> np.ndarray:
     """The renderer's slabs, each with the veils' coverage and only its colour normalised."""
-    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+    order = alpha_order(splat_set, view)
     slab = alpha_slabs(splat_set, order, view).slab_of(len(order))
     sequence = np.argsort(frags.pixel, kind="stable")
     pixel, row = frags.pixel[sequence], frags.splat[sequence]

@@ -107,7 +107,7 @@ class SetupPass:
         capacity = sum(b.size for b in self.buffers) // SETUP_ROW_BYTES
         if capacity >= rows and self.buffers:
             return
-        self._release_buffers()
+        self.release()
         sizes = [min(SETUP_ROWS_PER_BUFFER, rows - start)
                  for start in range(0, max(rows, 1), SETUP_ROWS_PER_BUFFER)]
         self.buffers = [self.ctx.buffer(reserve=max(n, 1) * SETUP_ROW_BYTES) for n in sizes]
@@ -171,14 +171,11 @@ class SetupPass:
                 program, [(self.buffers[k], " ".join(layout), *attributes)])
         return self._arrays[key]
 
-    def _release_buffers(self) -> None:
+    def release(self) -> None:
+        """Free the buffers (the program stays); the next run makes them again."""
         for obj in (*self._arrays.values(), *self.buffers):
             obj.release()
         self._arrays, self.buffers, self.counts = {}, [], []
-
-    def release(self) -> None:
-        """Free the buffers (the program stays); the next run makes them again."""
-        self._release_buffers()
 
 
 @dataclass

@@ -53,10 +53,17 @@ def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
     return ScreenSplats.concatenate(parts) if parts else splat_setup(splat_set.splats[:0], view)
 
 
-def alpha_screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
-    """The setup stage for the records an alpha view draws, in its drawing order (nearest
-    first): the rows alpha_composite_pass composites in order."""
-    order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
+def alpha_order(splat_set: SplatSet, view: View) -> np.ndarray:
+    """The records an alpha view draws, in its drawing order (nearest first)."""
+    return depth_order(splat_set, draw_list(splat_set, view).indices, view)
+
+
+def alpha_screen_splats(splat_set: SplatSet, view: View,
+                        order: np.ndarray | None = None) -> ScreenSplats:
+    """The setup stage for the records an alpha view draws, in its drawing order (``order``,
+    alpha_order() where None): the rows alpha_composite_pass composites in order."""
+    if order is None:
+        order = alpha_order(splat_set, view)
     sh = None if splat_set.sh is None else splat_set.sh[order]
     return splat_setup(splat_set.splats[order], view, sh=sh)
 
@@ -66,13 +73,14 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
     in alpha compositing, sort and composite (a blurred view by depth slabs, whose pinhole
     coverage comes from the same splats set up without CoC)."""
     if view.alpha_compositing:
-        screen = alpha_screen_splats(splat_set, view)
+        order = alpha_order(splat_set, view)
+        screen = alpha_screen_splats(splat_set, view, order)
         slabs = pinhole_frags = None
         if view.blurred:
-            order = depth_order(splat_set, draw_list(splat_set, view).indices, view)
             slabs = alpha_slabs(splat_set, order, view)
+            # The same camera, so the same order.
             pinhole = replace(view, coc_per_inverse_depth=0.0)
-            pinhole_frags = rasterize(alpha_screen_splats(splat_set, pinhole), pinhole)
+            pinhole_frags = rasterize(alpha_screen_splats(splat_set, pinhole, order), pinhole)
         image, depth = alpha_composite_pass(rasterize(screen, view), screen, view,
                                             np.asarray(scene.render.background), slabs,
                                             pinhole_frags)
