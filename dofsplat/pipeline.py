@@ -146,10 +146,7 @@ def typical_footprint_px(splat_set: SplatSet, order: np.ndarray, depth: np.ndarr
     mean of its two longest axes projected at its depth, with the prefilter."""
     if len(order) == 0:
         return 0.0
-    axes = np.stack([np.linalg.norm(splat_set.splats[k][order].astype(np.float64), axis=1)
-                     for k in ("axis_u", "axis_v", "axis_w")], axis=1)
-    axes.sort(axis=1)
-    sigma_px = view.eta * np.sqrt(axes[:, 1] * axes[:, 2]) / depth
+    sigma_px = view.eta * splat_set.footprint_sigma[order] / depth
     return float(np.median(np.sqrt(sigma_px**2 + view.prefilter_variance)))
 
 

@@ -13,6 +13,7 @@ by the setup stage.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -64,6 +65,16 @@ class SplatSet:
 
     def __len__(self) -> int:
         return len(self.splats)
+
+    @cached_property
+    def footprint_sigma(self) -> np.ndarray:
+        """(N,) float64 per record, the geometric mean of its two longest axes (scene units): the
+        sigma of its footprint seen face-on, which a view only divides by depth (a blurred alpha
+        view's slab cut takes its median, each view, over up to 10^7 records)."""
+        axes = np.stack([np.linalg.norm(self.splats[k].astype(np.float64), axis=1)
+                         for k in ("axis_u", "axis_v", "axis_w")], axis=1)
+        axes.sort(axis=1)
+        return np.sqrt(axes[:, 1] * axes[:, 2])
 
 
 #: Surfels per batch when building their records: keeps the float64 temporaries of the tangent
