@@ -9,6 +9,7 @@ of docs/inputs.md); ``config`` gathers the public names of the scene file's API.
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -65,6 +66,20 @@ class RenderSettings:
     compositing: str | None = None
 
 
+@dataclass(frozen=True)
+class ShapeSource:
+    """The analytic description of a procedural model (``shape`` in the scene file), kept
+    beside its surfels so that an independent renderer (dofsplat.bench.raytrace) can trace the
+    exact shape: ``params`` are the keywords given to dofsplat.surfels.shapes.make_shape (absent
+    ones take the shape's defaults); the transform is the model's, p' = R (s p) + t."""
+
+    shape: str
+    params: dict[str, Any]
+    translate: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotate_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scale: float = 1.0
+
+
 @dataclass
 class Model:
     """One model's surfels, or (``surfels`` None) its Gaussian-splat capture, already
@@ -77,6 +92,8 @@ class Model:
     specular: float = 0.0  # Phong specular weight
     shininess: float = 32.0
     capture: Capture | None = None
+    #: How a procedural shape was built (None for model files and captures).
+    source: ShapeSource | None = None
 
     def __post_init__(self) -> None:
         if (self.surfels is None) == (self.capture is None):

@@ -23,7 +23,7 @@ from dofsplat.captures.transform import transform_capture
 from dofsplat.colour import linear_to_srgb
 from dofsplat.errors import DofsplatError, input_error, warn
 from dofsplat.io import model_kind, read_model
-from dofsplat.scene import Light, Model, RenderSettings, Scene
+from dofsplat.scene import Light, Model, RenderSettings, Scene, ShapeSource
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.schema import MESH_FILE_KEYS, SCHEMA, SHAPE_KEYS, SIZE_LENGTHS, Key
 from dofsplat.scene.transforms import rotation_matrix, transform_surfels
@@ -198,15 +198,18 @@ def _model(ctx: _Context, table: dict, index: int) -> Model:
         if v["color"] is not None:
             surfels.color[:] = np.asarray(v["color"], np.float32)
         name = v["name"] or Path(v["file"]).stem
+        source = None
     else:
         for key in MESH_FILE_KEYS:
             if key in table:
                 raise ctx.error(f"{prefix}.{key}", "is only valid with a mesh 'file'")
-        surfels = _build_shape(ctx, v, table, prefix)
+        surfels, params = _build_shape(ctx, v, table, prefix)
         name = v["name"] or v["shape"]
+        source = ShapeSource(v["shape"], params, tuple(v["translate"]), tuple(v["rotate_deg"]),
+                             float(v["scale"]))
     surfels = transform_surfels(surfels, v["translate"], v["rotate_deg"], v["scale"])
     return Model(name=name, surfels=surfels, opacity=v["opacity"], two_sided=v["two_sided"],
-                 specular=v["specular"], shininess=v["shininess"])
+                 specular=v["specular"], shininess=v["shininess"], source=source)
 
 
 def _read_capture_file(ctx: _Context, file: str, prefix: str) -> Capture | None:
@@ -244,7 +247,8 @@ def _read_model_file(ctx: _Context, file: str, prefix: str, mesh_options: dict) 
         raise DofsplatError(f"{ctx.source}: {prefix}: {err}") from None
 
 
-def _build_shape(ctx: _Context, v: dict, table: dict, prefix: str) -> Surfels:
+def _build_shape(ctx: _Context, v: dict, table: dict, prefix: str) -> tuple[Surfels, dict]:
+    """The shape's surfels (model space) and the keywords that built them."""
     shape = v["shape"]
     for key, allowed in SHAPE_KEYS.items():
         if key in table and shape not in allowed:
@@ -266,6 +270,6 @@ def _build_shape(ctx: _Context, v: dict, table: dict, prefix: str) -> Surfels:
                             f"for shape {show(shape)} (got {show(list(v['size']))})")
         params["size"] = v["size"]
     try:
-        return shapes.make_shape(shape, **params)
+        return shapes.make_shape(shape, **params), params
     except ValueError as err:
         raise ctx.error(prefix, f"cannot build shape {show(shape)}: {err}") from None
