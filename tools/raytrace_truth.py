@@ -29,21 +29,10 @@ import numpy as np
 
 from dofsplat.bench.common import aperture_for_coc
 from dofsplat.bench.metrics import psnr
-from dofsplat.bench.raytrace import _primitive, raytrace_with_noise
-from dofsplat.errors import DofsplatError
+from dofsplat.bench.raytrace import raytrace_with_noise, untraceable_reason
 from dofsplat.gl.renderer import Renderer
 from dofsplat.scene import Scene
 from dofsplat.scene.config import apply_overrides, load_scene
-
-
-def traceable(scene: Scene) -> str | None:
-    """Why the scene cannot be ray traced (the tracer's own one-line error), None if it can."""
-    try:
-        for model in scene.models:
-            _primitive(model)
-    except DofsplatError as err:
-        return str(err)
-    return None
 
 
 def settings(scene: Scene, cocs: list[str]) -> list[tuple[str, Scene]]:
@@ -91,7 +80,7 @@ def main() -> int:
             if dropped:
                 print(f"{Path(path).stem}: dropped {len(dropped)} translucent models "
                       f"({', '.join(dropped)})")
-        why = traceable(scene)
+        why = untraceable_reason(scene)
         if why:
             print(f"{Path(path).stem:<16} skipped: {why}")
             continue

@@ -305,6 +305,16 @@ def raytrace(scene: Scene, lens_samples: int = 256, pixel_samples: int = 4, seed
                                chunk_rays=chunk_rays)[0]
 
 
+def untraceable_reason(scene: Scene) -> str | None:
+    """Why the scene cannot be ray traced (the tracer's own one-line error), None if it can."""
+    try:
+        for model in scene.models:
+            _primitive(model)
+    except DofsplatError as err:
+        return str(err)
+    return None
+
+
 def raytrace_with_noise(scene: Scene, lens_samples: int = 256, pixel_samples: int = 4,
                         seed: int = 0, *, chunk_rays: int = DEFAULT_CHUNK_RAYS,
                         ) -> tuple[np.ndarray, np.ndarray]:
