@@ -164,3 +164,39 @@ def test_lens_shear_focuses_at_the_focus_distance():
                                                      "focus_distance": math.inf}}, Path("."),
                                    "P=inf"), lens_samples=64)[..., 3]
     assert np.abs(near.mean(axis=0) - far.mean(axis=0)).max() < 0.03
+
+
+#: The default scene's pinhole silhouettes against the traced truth (160 x 120; the band: where
+#: the truth's coverage changes within a pixel's 3 x 3 neighbourhood, its outline against the
+#: sky; the truth from 64 stratified positions a pixel). Measured (llvmpipe): 24.6 dB with the
+#: default two layers (the fringe composited over what lies behind it), 17.3 dB with
+#: `layers = 1` (coverage >= 0.25 taken as opaque: every outline dilated), the pinhole frame
+#: issue 12 was filed against.
+SILHOUETTE_BAND_DB = 23.0
+SILHOUETTE_GAIN_DB = 6.0
+
+
+def test_pinhole_silhouettes_against_the_traced_truth(renderer):
+    """The default pinhole frame resolves silhouette fringes as partial coverage over what lies
+    behind them: its silhouette band is within SILHOUETTE_BAND_DB of the traced truth and at
+    least SILHOUETTE_GAIN_DB better than the thresholded single layer's."""
+    from scipy.ndimage import maximum_filter, minimum_filter
+
+    from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=160, height=120,
+                            aperture_radius=0.0)
+    truth = raytrace(scene, lens_samples=1, pixel_samples=64)
+    coverage = truth[..., 3]
+    band = maximum_filter(coverage, 3) - minimum_filter(coverage, 3) > 0.02
+    assert band.sum() > 300
+
+    def band_db(image: np.ndarray) -> float:
+        return -10 * math.log10(float(((image - truth)[..., :3][band] ** 2).mean()))
+
+    two_layers = band_db(renderer.render(scene))
+    one_layer = band_db(renderer.render(apply_overrides(scene, layers=1)))
+    print(f"silhouette band vs the traced truth: {two_layers:.2f} dB (layers = 1: "
+          f"{one_layer:.2f} dB)")
+    assert two_layers >= SILHOUETTE_BAND_DB
+    assert two_layers >= one_layer + SILHOUETTE_GAIN_DB
