@@ -70,8 +70,10 @@ class ScreenSplats:
     opacity: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
     # centre view depth z
     view_depth: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
-    # same-surface depth range (the layer peel's)
+    # same-surface depth range on the tangent plane (the layer peel's)
     depth_range: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
+    # its most extra where the fragment's depth is extrapolated
+    fringe_depth_range: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
     # the resolve's same-surface range
     merge_range: Annotated[np.ndarray, OnGPU(1, FRAGMENT_INPUTS)]
     # the centre and the tangent axes in eye space

@@ -16,8 +16,9 @@ layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 void main() {
     float r2 = splat_radius2();
     if (!inside_cutoff(r2)) discard;
-    float depth = fragment_view_depth();
-    float near_end = (depth - fs_splat.depth_range) / depth_scale;
+    vec2 depth_range = fragment_depth_interval();
+    float depth = depth_range.x;
+    float near_end = (depth - depth_range.y) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     int layer = -1;

@@ -13,7 +13,8 @@ struct SplatFragmentInputs {
     vec3 color;                // shaded linear colour
     float opacity;
     float view_depth;          // centre view depth z
-    float depth_range;         // same-surface depth range (the layer peel's)
+    float depth_range;         // same-surface depth range on the tangent plane (the layer peel's)
+    float fringe_depth_range;  // its most extra where the fragment's depth is extrapolated
     float merge_range;         // the resolve's same-surface range
     vec3 eye_position;         // the centre and the tangent axes in eye space
     vec3 eye_axis_u;

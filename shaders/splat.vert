@@ -206,16 +206,24 @@ void main() {
 
     // Same-surface depth range: the depth a splat spans at its viewing angle, plus the CoC in
     // scene units (a blurred splat must not split from its neighbours into another layer).
-    // The extent is the disc plus the prefilter's fringe in scene units: fringe fragments take the
-    // centre depth, which on a tilted surface is off by the fringe's width times tan(theta).
+    // The extent is the disc plus the prefilter's fringe in scene units: beyond the disc a
+    // fragment's depth is the rim's or the extrapolated plane's (fragment_depth_interval()),
+    // which on a tilted surface are off by up to the fringe's width times tan(theta).
     float extent = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS
                  + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
     float cos_theta = max(facing, 1e-6);
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
     float angle_factor = clamp(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII);
     float coc_extent = coc_px * zc / eta;  // the CoC radius in scene units
+    // On the tangent plane (fragment_depth_interval()) a fragment's depth is the surface's own:
+    // one disc radius covers its neighbours' planes (a hidden surface a little below an opaque
+    // one stays hidden). Beyond the disc the range grows by up to the rest of the extent at the
+    // viewing angle.
+    float disc_radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
     vs_splat.depth_range = depth_range_scale
-                         * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent);
+                         * (RANGE_MIN_RADII * disc_radius + RANGE_COC_FACTOR * coc_extent);
+    vs_splat.fringe_depth_range = depth_range_scale
+                                * max(angle_factor * extent - RANGE_MIN_RADII * disc_radius, 0.0);
     // Merge range (the resolve's same-surface test): the depths a surface's own blurred
     // contributions to one pixel span, from splats up to a CoC radius away along its slope.
     vs_splat.merge_range = depth_range_scale * angle_factor * (extent + coc_extent);

@@ -60,20 +60,32 @@ float kernel_profile(float r2) {
     return texture(disc_profile_table, texel / vec2(textureSize(disc_profile_table, 0))).r;
 }
 
-// View depth of the surface under this fragment: the tangent plane's depth along the pixel ray
-// inside the reconstruction disc, the splat-centre depth outside it (the prefilter and DOF
-// fringe), where the plane extrapolated at a grazing angle could land in front of a nearer object.
-float fragment_view_depth() {
+// View depth of the surface under this fragment and its same-surface range, as (depth, range).
+// Inside the reconstruction disc: the tangent plane's depth along the pixel ray, the splat's
+// tangent-plane range. Outside it (the prefilter and DOF fringe) the plane extrapolated at a
+// grazing angle could land in front of a nearer object, while the disc's rim point towards the
+// ray's hit is a point of the splat: the interval spans the two depths (the plane's at most
+// fringe_depth_range from the rim's), widened by that range. Where the ray misses the plane
+// (parallel, or behind the eye): the centre depth with the widest range.
+vec2 fragment_depth_interval() {
+    float widest = fs_splat.depth_range + fs_splat.fringe_depth_range;
     vec3 ray = pixel_ray(gl_FragCoord.xy);
     vec3 normal = cross(fs_splat.eye_axis_u, fs_splat.eye_axis_v);
     float denom = dot(normal, ray);
-    if (abs(denom) < 1e-12 * dot(normal, normal)) return fs_splat.view_depth;
+    if (abs(denom) < 1e-12 * dot(normal, normal)) return vec2(fs_splat.view_depth, widest);
     float t = dot(normal, fs_splat.eye_position) / denom;
+    if (t <= 0.0) return vec2(fs_splat.view_depth, widest);
     vec3 q = t * ray - fs_splat.eye_position;
-    float u = dot(q, fs_splat.eye_axis_u) / dot(fs_splat.eye_axis_u, fs_splat.eye_axis_u);
-    float v = dot(q, fs_splat.eye_axis_v) / dot(fs_splat.eye_axis_v, fs_splat.eye_axis_v);
-    bool inside = t > 0.0 && u * u + v * v <= 1.0 / (SIGMA_PER_RADIUS * SIGMA_PER_RADIUS);
-    return inside ? t : fs_splat.view_depth;
+    vec2 uv = vec2(dot(q, fs_splat.eye_axis_u) / dot(fs_splat.eye_axis_u, fs_splat.eye_axis_u),
+                   dot(q, fs_splat.eye_axis_v) / dot(fs_splat.eye_axis_v, fs_splat.eye_axis_v));
+    float rim = 1.0 / SIGMA_PER_RADIUS;
+    float r = length(uv);
+    if (r <= rim) return vec2(t, fs_splat.depth_range);
+    vec2 on_rim = uv * (rim / r);
+    float rim_depth = -(fs_splat.eye_position.z + on_rim.x * fs_splat.eye_axis_u.z
+                        + on_rim.y * fs_splat.eye_axis_v.z);
+    float span = clamp(t - rim_depth, -fs_splat.fringe_depth_range, fs_splat.fringe_depth_range);
+    return vec2(rim_depth + 0.5 * span, fs_splat.depth_range + 0.5 * abs(span));
 }
 
 // True where an earlier layer already took this fragment (its near end is inside that layer).

@@ -23,6 +23,7 @@ in vec3 in_color;
 in float in_opacity;
 in float in_view_depth;
 in float in_depth_range;
+in float in_fringe_depth_range;
 in float in_merge_range;
 in vec3 in_eye_position;
 in vec3 in_eye_axis_u;
@@ -56,7 +57,8 @@ void main() {
         ? 1.0 : 0.0;
     vs_half_extent_px = in_half_extent_px;
     vs_splat = SplatFragmentInputs(in_center_px, in_conic, in_amplitude, in_color, in_opacity,
-                                   in_view_depth, in_depth_range, in_merge_range,
+                                   in_view_depth, in_depth_range, in_fringe_depth_range,
+                                   in_merge_range,
                                    in_eye_position, in_eye_axis_u, in_eye_axis_v,
                                    in_disc_radius_sigmas, in_coc_weight_slope);
 }

@@ -24,10 +24,11 @@ layout(location = 1) out float out_farthest_near_end;
 void main() {
     float r2 = splat_radius2();
     if (!(bound_by_discs_only ? inside_disc(r2) : bounds_layer(r2))) discard;
-    float depth = fragment_view_depth();
-    float near_end = (depth - fs_splat.depth_range) / depth_scale;
+    vec2 depth_range = fragment_depth_interval();
+    float depth = depth_range.x;
+    float near_end = (depth - depth_range.y) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
     // Clamped below the clear value: a far end past it (a huge range) still bounds the layer.
-    out_bound = min((depth + fs_splat.depth_range) / depth_scale, LARGEST_BOUND);
+    out_bound = min((depth + depth_range.y) / depth_scale, LARGEST_BOUND);
     out_farthest_near_end = -near_end;
 }

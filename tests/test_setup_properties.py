@@ -64,7 +64,11 @@ def _assert_sound(screen, label: str) -> None:
     assert (vxx > 0).all() and (vyy > 0).all() and (vxx * vyy - vxy**2 > 0).all(), label
     cap = MAX_BOUND_VIEWPORTS * np.array(SIZE) * (1 + 1e-5)
     assert (screen.half_extent_px[keep] <= cap).all(), label
-    assert (screen.amplitude[keep] >= 0).all() and (screen.depth_range[keep] > 0).all(), label
+    assert (screen.amplitude[keep] >= 0).all(), label
+    # The tangent-plane range is 0 for a zero-radius disc (no fragment lies on it); the range
+    # beyond the disc never is.
+    assert (screen.depth_range[keep] >= 0).all(), label
+    assert (screen.depth_range[keep] + screen.fringe_depth_range[keep] > 0).all(), label
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -77,18 +77,13 @@ def test_sharp_card_hides_a_blurred_wall(renderer):
     assert db >= 34.0
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 12): the hidden table shares the board's first "
-                   "layer and is averaged into it, in every pinhole view (docs/performance.md)")
 def test_hidden_table_stays_hidden_under_an_opaque_board(renderer):
     """The chessboard's board and the table 0.06 below it, unlit, pinhole: inside the board the
-    frame should equal the board's frame alone (no point of the lens sees the table there). It
-    does not yet: the table's coarse splats (0.04 apart) at this grazing angle have a
-    same-surface range (widened by the viewing angle for fringe fragments at their centre's
-    depth) of about the gap, so they join the board's first layer and the resolve averages them
-    into it, in every pinhole view and so in accum too (docs/performance.md, the chessboard). A
-    range of one extent for fragments on their splat's tangent plane passed this (0.005) but
-    split the surfaces of blurred views: the default scene at a 32 px CoC fell from 32.6 to
-    25.6 dB against accum 256 (160x120)."""
+    frame equals the board's frame alone (no point of the lens sees the table there). A fragment
+    on its splat's tangent plane has the surface's own depth and a range of one disc radius, so
+    the table's coarse splats (0.04 apart) no longer join the board's layer at this grazing angle
+    (splat_fragment.glsl's fragment_depth_interval()); while their range was widened by the
+    viewing angle for every fragment, the resolve averaged the table into the board (0.31)."""
     def scene(with_table: bool):
         models = [{"shape": "plane", "size": [3.0, 3.0], "spacing": 0.02, "pattern": "checker",
                    "pattern_scale": 0.375, "color": [0.78, 0.66, 0.45],
@@ -109,5 +104,6 @@ def test_hidden_table_stays_hidden_under_an_opaque_board(renderer):
     assert interior.sum() > 1000
     diff = np.quantile(np.abs(on_table[interior, :3] - board_alone[interior, :3]).max(axis=1), 0.9)
     print(f"hidden table through the board: 90 % of the interior within {diff:.3f}")
-    # Measured 0.31 (the light squares pulled halfway to the table's colour; median 0.17).
+    # Measured 0.002 (before the tangent-plane range: 0.31, the light squares pulled halfway to
+    # the table's colour).
     assert diff <= 0.02

@@ -33,8 +33,8 @@ class Fragments:
     weight: np.ndarray  # (F,) rho
     inside_disc: np.ndarray  # (F,) bool: within the splat's disc on screen (r^2 <= radius^2)
     bounds_layer: np.ndarray  # (F,) bool: within LAYER_BOUND_SIGMA beyond the CoC disc
-    view_depth: np.ndarray  # (F,) fragment_view_depth()
-    depth_range: np.ndarray  # (F,)
+    view_depth: np.ndarray  # (F,) fragment_depth_interval()'s depth ...
+    depth_range: np.ndarray  # (F,) ... and range
     merge_range: np.ndarray  # (F,)
 
 
@@ -62,7 +62,7 @@ def rasterize(screen: ScreenSplats, view: View) -> Fragments:
     splat, frag_px, r2, disc = splat[keep], frag_px[keep], r2[keep], disc[keep]
     shear = 1.0 + np.sum((frag_px - screen.center_px[splat]) * screen.coc_weight_slope[splat], 1)
     weight = screen.amplitude[splat] * disc_profile(r2, disc) * np.maximum(shear, 0.0)
-    depth = fragment_view_depth(screen, splat, frag_px, view)
+    depth, depth_range = fragment_depth_interval(screen, splat, frag_px, view)
     return Fragments(
         pixel=(y[keep] * w + x[keep]),
         splat=splat,
@@ -70,29 +70,44 @@ def rasterize(screen: ScreenSplats, view: View) -> Fragments:
         inside_disc=r2 <= (disc + 1.0 / SIGMA_PER_RADIUS) ** 2,
         bounds_layer=r2 <= (disc + LAYER_BOUND_SIGMA) ** 2,
         view_depth=depth,
-        depth_range=screen.depth_range[splat],
+        depth_range=depth_range,
         merge_range=screen.merge_range[splat],
     )
 
 
-def fragment_view_depth(screen: ScreenSplats, splat: np.ndarray, frag_px: np.ndarray,
-                        view: View) -> np.ndarray:
-    """Tangent-plane depth inside the reconstruction disc, the centre depth outside it."""
+def fragment_depth_interval(screen: ScreenSplats, splat: np.ndarray, frag_px: np.ndarray,
+                            view: View) -> tuple[np.ndarray, np.ndarray]:
+    """Each fragment's depth and same-surface range (splat_fragment.glsl's
+    fragment_depth_interval()): the tangent plane's depth with the splat's range inside its
+    disc; outside it the interval from the rim point's depth to the plane's (at most
+    fringe_depth_range away), widened by that range; the centre depth with the widest range
+    where the ray misses the plane."""
     viewport = np.array([view.width, view.height], np.float64)
     ray = np.concatenate(
         [(frag_px - 0.5 * viewport) / view.eta - view.lens_shift, -np.ones((len(splat), 1))],
         axis=1,
     )
     p, u, v = screen.eye_position[splat], screen.eye_axis_u[splat], screen.eye_axis_v[splat]
+    tangent_range = screen.depth_range[splat]
+    fringe_range = screen.fringe_depth_range[splat]
     normal = np.cross(u, v)
     denom = np.sum(normal * ray, axis=1)
     degenerate = np.abs(denom) < 1e-12 * np.sum(normal * normal, axis=1)
     t = np.sum(normal * p, axis=1) / np.where(degenerate, 1.0, denom)
+    missed = degenerate | (t <= 0)
     q = t[:, None] * ray - p
     uu = np.sum(q * u, axis=1) / np.maximum(np.sum(u * u, axis=1), 1e-300)
     vv = np.sum(q * v, axis=1) / np.maximum(np.sum(v * v, axis=1), 1e-300)
-    inside = ~degenerate & (t > 0) & (uu**2 + vv**2 <= 1.0 / SIGMA_PER_RADIUS**2)
-    return np.where(inside, t, screen.view_depth[splat])
+    r = np.hypot(uu, vv)
+    rim = 1.0 / SIGMA_PER_RADIUS
+    inside = r <= rim
+    scale = rim / np.where(inside, 1.0, r)
+    rim_depth = -(p[:, 2] + scale * (uu * u[:, 2] + vv * v[:, 2]))
+    span = np.where(inside, 0.0, np.clip(t - rim_depth, -fringe_range, fringe_range))
+    depth = np.where(missed, screen.view_depth[splat],
+                     np.where(inside, t, rim_depth + 0.5 * span))
+    extra = np.where(missed, fringe_range, 0.5 * np.abs(span))
+    return depth, tangent_range + extra
 
 
 def _near_far_ends(frags: Fragments, view: View) -> tuple[np.ndarray, np.ndarray]:

@@ -179,15 +179,17 @@ def splat_setup(splats: np.ndarray, view: View, material: Material = DEFAULT_MAT
     )
     visible &= np.all(np.abs(center - 0.5 * viewport) < 0.5 * viewport + half, axis=1)
 
-    extent = np.maximum(np.linalg.norm(axis_u, axis=1), np.linalg.norm(axis_v, axis=1))
-    extent = extent / SIGMA_PER_RADIUS + (
-        RANGE_FRINGE_SIGMAS * np.sqrt(view.prefilter_variance) * zc / view.eta
-    )
+    disc_radius = np.maximum(np.linalg.norm(axis_u, axis=1),
+                             np.linalg.norm(axis_v, axis=1)) / SIGMA_PER_RADIUS
+    extent = disc_radius + RANGE_FRINGE_SIGMAS * np.sqrt(view.prefilter_variance) * zc / view.eta
     cos_theta = np.maximum(facing, 1e-6)
     tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
     angle_factor = np.clip(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII)
     coc_extent = coc_px * zc / view.eta
-    depth_range = view.depth_range_scale * (angle_factor * extent + RANGE_COC_FACTOR * coc_extent)
+    depth_range = view.depth_range_scale * (RANGE_MIN_RADII * disc_radius
+                                            + RANGE_COC_FACTOR * coc_extent)
+    fringe_depth_range = view.depth_range_scale * np.maximum(
+        angle_factor * extent - RANGE_MIN_RADII * disc_radius, 0.0)
     merge_range = view.depth_range_scale * angle_factor * (extent + coc_extent)
 
     return ScreenSplats(
@@ -202,6 +204,7 @@ def splat_setup(splats: np.ndarray, view: View, material: Material = DEFAULT_MAT
         opacity=splats["opacity"][:, 0].astype(np.float64),
         view_depth=z,
         depth_range=depth_range,
+        fringe_depth_range=fringe_depth_range,
         merge_range=merge_range,
         eye_position=eye,
         eye_axis_u=eu,
