@@ -80,6 +80,22 @@ RANGE_COC_FACTOR = 1.0
 #: 0 -> 32.2 dB, 1.5 -> 32.6 dB, 3 -> 32.1 dB; a 4-layer pinhole view vs the 1-layer one:
 #: 28.7 dB -> 31.5 dB.
 RANGE_FRINGE_SIGMAS = 1.5
+#: A fragment on its splat's tangent plane has a range of this many plane deviations (the
+#: splat record's ``deviation``, surfels.area.plane_deviation: how far its 16 nearest
+#: neighbours lie off its plane or it off theirs; a LOD node's bounds its children's) over
+#: cos theta, at least RANGE_MIN_RADII disc radii and at most the angle-widened extent above,
+#: plus the CoC term. A flat model (deviation 0) keeps one disc radius, so the chessboard's table
+#: stays hidden under its board; a noisy scan gets about the angle-widened extent, so its
+#: neighbouring planes stay one surface. fast vs accum 64 at 200 px wide (igea / bunnies /
+#: chameleon / milk_carton / chessboard / default), 0 (one disc radius everywhere) -> 36.1 /
+#: 37.1 / 39.05 / 46.81 / 31.17 / 39.04 dB, 8 -> 41.71 / 40.16 / 40.70 / 47.86 / 31.42 / 39.20,
+#: 16 -> 42.29 / 40.45 / 40.73 / 47.87 / 31.50 / 39.22, 32 -> 42.65 / 40.47 / 40.73 / 47.87 /
+#: 31.50 / 39.21, the angle-widened extent wherever the deviation is not 0 -> 42.76 / 40.47
+#: (before the tangent-plane range: 42.58 / 40.42). Against the ray-traced default scene and
+#: chessboard, and the hidden table, every K is the same within 0.1 dB (their planes: 0).
+#: The range needed is many times the 16-neighbour deviation: at a blurred pixel the splats
+#: that meet lie further apart than 16 neighbours.
+RANGE_DEVIATION_FACTOR = 32.0
 
 # --- Layers and resolve ----------------------------------------------------------------------
 #: Compile-time capacity of the layer loop (the resolve pass samples this many layer textures).
@@ -246,6 +262,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "RANGE_MIN_RADII": RANGE_MIN_RADII,
     "RANGE_MAX_RADII": RANGE_MAX_RADII,
     "RANGE_COC_FACTOR": RANGE_COC_FACTOR,
+    "RANGE_DEVIATION_FACTOR": RANGE_DEVIATION_FACTOR,
     "RANGE_FRINGE_SIGMAS": RANGE_FRINGE_SIGMAS,
     "MAX_LAYERS": MAX_LAYERS,
     "LAYER_BOUND_SIGMA": LAYER_BOUND_SIGMA,

@@ -28,6 +28,7 @@ import numpy as np
 from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
+from dofsplat.surfels.area import surfel_plane_deviation
 from dofsplat.version import VERSION
 from dofsplat.view import View
 
@@ -40,7 +41,8 @@ MAX_LEVELS = 16
 SYMMETRIC_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 #: The modules whose code builds a hierarchy (this one, the surfels' tangent frames, the
 #: constants): their source is part of every cache key.
-BUILDER_MODULES = ("dofsplat.lod", "dofsplat.surfels", "dofsplat.constants")
+BUILDER_MODULES = ("dofsplat.lod", "dofsplat.surfels", "dofsplat.surfels.area",
+                   "dofsplat.constants")
 
 
 @dataclass
@@ -54,6 +56,9 @@ class Hierarchy:
     alpha: np.ndarray  # (M,)
     area: np.ndarray  # (M,)
     lod_variance: np.ndarray  # (M,) isotropic LOD blur, scene units^2 (0 at level 0)
+    #: (M,) plane deviation, scene units: a surfel's (surfels.area.plane_deviation); a node's
+    #: bounds its children's, max over them of delta_child + |n_node . (c_child - c_node)|
+    deviation: np.ndarray
     parent: np.ndarray  # (M,) index of the parent node, -1 at the top level
     level_offsets: np.ndarray  # (L + 1,) nodes of level l are [offsets[l], offsets[l + 1])
 
@@ -122,7 +127,8 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
 
     levels = [dict(position=position, axis_u=t1, axis_v=t2,
                    color=surfels.color.astype(np.float64), alpha=surfels.alpha.astype(np.float64),
-                   area=area, lod_variance=np.zeros(n))]
+                   area=area, lod_variance=np.zeros(n),
+                   deviation=surfel_plane_deviation(surfels).astype(np.float64))]
     parents: list[np.ndarray] = []
     if n > ROOT_NODES:
         centre = 0.5 * (position.min(axis=0) + position.max(axis=0))
@@ -157,7 +163,9 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
                 parents.append(parent)
                 m = {k: _group_sum(v, parent, groups) for k, v in m.items()}
                 cell, direction = cell[first], direction[first]
-                levels.append(_node_level(m, centre))
+                node = _node_level(m, centre)
+                node["deviation"] = _node_deviation(levels[-1], node, parent, groups)
+                levels.append(node)
                 built.update()
                 count = groups
                 if groups <= ROOT_NODES:
@@ -192,6 +200,19 @@ def _node_level(m: dict, centre: np.ndarray) -> dict:
     return dict(position=mean + centre, axis_u=axis_u, axis_v=axis_v,
                 color=m["ac"] / safe[:, None], alpha=m["aalpha"] / safe, area=a,
                 lod_variance=np.maximum(lam1 - child_sigma2, 0.0))
+
+
+def _node_deviation(children: dict, node: dict, parent: np.ndarray, groups: int) -> np.ndarray:
+    """(groups,) a node's plane deviation: the largest, over its children, of the child's own
+    plus its centre's distance off the node's tangent plane (so it bounds the level-0
+    surfels' distances below it, up to their own deviations)."""
+    normal = np.cross(node["axis_u"], node["axis_v"])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    off = np.abs(np.einsum("ij,ij->i", children["position"] - node["position"][parent],
+                           normal[parent]))
+    out = np.zeros(groups)
+    np.maximum.at(out, parent, children["deviation"] + off)
+    return out
 
 
 # --- per-frame selection ---------------------------------------------------------------------

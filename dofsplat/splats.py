@@ -1,11 +1,13 @@
 """Scene models -> the per-splat arrays the GL passes and the NumPy reference consume.
 
-One splat is 18 float32: position (local: world minus the scene anchor), the two tangent axes
+One splat is 19 float32: position (local: world minus the scene anchor), the two tangent axes
 scaled by the reconstruction sigmas (V^r = [u v][u v]^T, so elliptical LOD nodes fit the same
 layout), a third axis (0 for a surfel; a capture's Gaussian has the covariance
 [u v w][u v w]^T, its axes the columns of R diag(scale)), linear colour, opacity (surfel alpha
-or Gaussian opacity, times model opacity), area weight and the isotropic LOD blur variance of a
-coarse node (0 for a surfel).
+or Gaussian opacity, times model opacity), area weight, the isotropic LOD blur variance of a
+coarse node (0 for a surfel) and the plane deviation (scene units: how far the surfel's
+neighbours, or a node's surfels, lie off its tangent plane; ``surfels.area.plane_deviation``;
+0 for a capture's Gaussian), which widens the layer peel's tangent-plane range.
 
 A capture's colours are view-dependent: its records' colour is 0 and its spherical-harmonic
 coefficients travel beside the records (``SplatSet.sh``, row i for record i), evaluated per view
@@ -24,6 +26,7 @@ from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.lod import Hierarchy, load_or_build
 from dofsplat.scene import Model, Scene
 from dofsplat.surfels import Surfels, tangent_frame
+from dofsplat.surfels.area import surfel_plane_deviation
 
 SPLAT_FIELDS = (
     ("position", 3),
@@ -34,6 +37,7 @@ SPLAT_FIELDS = (
     ("opacity", 1),
     ("area", 1),
     ("lod_variance", 1),
+    ("deviation", 1),
 )
 SPLAT_FLOATS = sum(width for _, width in SPLAT_FIELDS)
 SPLAT_DTYPE = np.dtype([(name, np.float32, (width,)) for name, width in SPLAT_FIELDS])
@@ -85,6 +89,7 @@ RECORD_BATCH = 1 << 18
 def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
     """Splat records for isotropic surfels."""
     out = np.zeros(len(surfels), SPLAT_DTYPE)
+    deviation = surfel_plane_deviation(surfels)
     for start in range(0, len(surfels), RECORD_BATCH):
         part = slice(start, start + RECORD_BATCH)
         rows = out[part]  # a view: filling its fields fills ``out``
@@ -97,6 +102,7 @@ def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) ->
         rows["opacity"] = (surfels.alpha[part] * opacity)[:, None]
         if surfels.area is not None:
             rows["area"] = surfels.area[part, None]
+        rows["deviation"] = deviation[part, None]
     return out
 
 
@@ -110,6 +116,7 @@ def hierarchy_splats(h: Hierarchy, anchor: np.ndarray, opacity: float = 1.0) -> 
     out["opacity"] = (h.alpha * opacity)[:, None]
     out["area"] = h.area[:, None]
     out["lod_variance"] = h.lod_variance[:, None]
+    out["deviation"] = h.deviation[:, None]
     return out
 
 

@@ -13,6 +13,7 @@ in vec3 in_color;     // linear RGB
 in float in_opacity;
 in float in_area;     // area weight A_k
 in float in_lod_variance;  // isotropic LOD blur of a coarse node (scene units^2; 0 at level 0)
+in float in_deviation;     // plane deviation: how far its neighbours lie off its tangent plane
 
 uniform vec3 eye_local;          // this view's eye position in local coordinates
 uniform float near_depth;
@@ -216,14 +217,17 @@ void main() {
     float angle_factor = clamp(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII);
     float coc_extent = coc_px * zc / eta;  // the CoC radius in scene units
     // On the tangent plane (fragment_depth_interval()) a fragment's depth is the surface's own:
-    // one disc radius covers its neighbours' planes (a hidden surface a little below an opaque
-    // one stays hidden). Beyond the disc the range grows by up to the rest of the extent at the
-    // viewing angle.
+    // its neighbours' planes lie up to the plane deviation off it along the normal, that over
+    // cos(theta) along the ray; at least one disc radius (a hidden surface a little below an
+    // opaque flat one stays hidden), at most the angle-widened extent. Beyond the disc the
+    // range grows by up to the rest of the extent at the viewing angle.
     float disc_radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
-    vs_splat.depth_range = depth_range_scale
-                         * (RANGE_MIN_RADII * disc_radius + RANGE_COC_FACTOR * coc_extent);
+    float tangent_range = min(max(RANGE_DEVIATION_FACTOR * in_deviation / cos_theta,
+                                  RANGE_MIN_RADII * disc_radius),
+                              angle_factor * extent);
+    vs_splat.depth_range = depth_range_scale * (tangent_range + RANGE_COC_FACTOR * coc_extent);
     vs_splat.fringe_depth_range = depth_range_scale
-                                * max(angle_factor * extent - RANGE_MIN_RADII * disc_radius, 0.0);
+                                * max(angle_factor * extent - tangent_range, 0.0);
     // Merge range (the resolve's same-surface test): the depths a surface's own blurred
     // contributions to one pixel span, from splats up to a CoC radius away along its slope.
     vs_splat.merge_range = depth_range_scale * angle_factor * (extent + coc_extent);

@@ -19,6 +19,7 @@ from dofsplat.constants import (
     KERNEL_TRUNCATED_MASS,
     MAX_BOUND_VIEWPORTS,
     RANGE_COC_FACTOR,
+    RANGE_DEVIATION_FACTOR,
     RANGE_FRINGE_SIGMAS,
     RANGE_MAX_RADII,
     RANGE_MIN_RADII,
@@ -186,10 +187,12 @@ def splat_setup(splats: np.ndarray, view: View, material: Material = DEFAULT_MAT
     tan_theta = np.sqrt(np.maximum(1 - cos_theta**2, 0)) / cos_theta
     angle_factor = np.clip(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII)
     coc_extent = coc_px * zc / view.eta
-    depth_range = view.depth_range_scale * (RANGE_MIN_RADII * disc_radius
-                                            + RANGE_COC_FACTOR * coc_extent)
-    fringe_depth_range = view.depth_range_scale * np.maximum(
-        angle_factor * extent - RANGE_MIN_RADII * disc_radius, 0.0)
+    deviation = splats["deviation"][:, 0].astype(np.float64)
+    tangent_range = np.minimum(np.maximum(RANGE_DEVIATION_FACTOR * deviation / cos_theta,
+                                          RANGE_MIN_RADII * disc_radius), angle_factor * extent)
+    depth_range = view.depth_range_scale * (tangent_range + RANGE_COC_FACTOR * coc_extent)
+    fringe_depth_range = view.depth_range_scale * np.maximum(angle_factor * extent
+                                                             - tangent_range, 0.0)
     merge_range = view.depth_range_scale * angle_factor * (extent + coc_extent)
 
     return ScreenSplats(

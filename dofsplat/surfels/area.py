@@ -245,3 +245,48 @@ def reconstruct_kernel_sum(
         g, _ = _kernel(query[q] - position[j], normal[j], radius[j])
         out += np.bincount(q, weights=area[j] * g, minlength=len(query))
     return out
+
+
+#: Neighbours (itself included) over which a surfel's plane deviation is measured.
+DEVIATION_NEIGHBOURS = AREA_NEIGHBOURS
+#: Rows per k-NN batch of ``plane_deviation``.
+_DEVIATION_BATCH = 1 << 16
+
+
+def plane_deviation(position: np.ndarray, normal: np.ndarray,
+                    k: int = DEVIATION_NEIGHBOURS) -> np.ndarray:
+    """(N,) float32 each surfel's plane deviation delta (scene units): over its k nearest
+    neighbours j on its side (n_j . n_i > SAME_SIDE_COS), the largest distance of j's centre
+    off i's tangent plane or of i's centre off j's, max(|n_i . d|, |n_j . d|), d = p_j - p_i
+    (the second term carries j's normal noise). A plane jittered in its plane gives 0, a
+    sphere the sag of its neighbours' ring, a scan its normals' and positions' noise. The layer
+    peel's tangent-plane range (splat.vert) grows with it: neighbouring splats' planes at one
+    pixel disagree by about this much."""
+    position = np.asarray(position, np.float64).reshape(-1, 3)
+    normal = np.asarray(normal, np.float64).reshape(-1, 3)
+    n = len(position)
+    out = np.zeros(n, np.float32)
+    k = min(k, n)
+    if k <= 1:
+        return out
+    tree = cKDTree(position)
+    for start in range(0, n, _DEVIATION_BATCH):
+        rows = slice(start, start + _DEVIATION_BATCH)
+        idx = tree.query(position[rows], k=k, workers=-1)[1]
+        d = position[idx] - position[rows, None, :]
+        n_i = normal[rows]
+        n_j = normal[idx]
+        off = np.maximum(np.abs(np.einsum("bkc,bc->bk", d, n_i)),
+                         np.abs(np.einsum("bkc,bkc->bk", d, n_j)))
+        same = np.einsum("bkc,bc->bk", n_j, n_i) > SAME_SIDE_COS
+        out[rows] = np.where(same, off, 0.0).max(axis=1)
+    return out
+
+
+def surfel_plane_deviation(surfels) -> np.ndarray:
+    """``plane_deviation`` of a Surfels object, computed once per object (kept on it)."""
+    cached = getattr(surfels, "_plane_deviation", None)
+    if cached is None or len(cached) != len(surfels):
+        cached = plane_deviation(surfels.position, surfels.normal)
+        surfels._plane_deviation = cached
+    return cached
