@@ -73,12 +73,12 @@ RANGE_COC_FACTOR = 1.0
 #: The "radius" in the range above is the splat's extent: its disc radius plus this many
 #: prefilter sigmas in scene units (fringe fragments then took the centre depth, which on a
 #: tilted surface is off by the fringe's width times tan theta, so without it a sphere seen at
-#: a distance split into see-through layers). Since fragment_depth_interval() (splat_fragment.
-#: glsl) a fragment on its splat's tangent plane takes the plane's depth and a range of
-#: RANGE_MIN_RADII disc radii plus the CoC term; the rest of this range only widens fragments
-#: beyond the disc, by as much as their depth is uncertain there. Default scene, 200x150, vs accum 128:
+#: a distance split into see-through layers). Default scene, 200x150, vs accum 128:
 #: 0 -> 32.2 dB, 1.5 -> 32.6 dB, 3 -> 32.1 dB; a 4-layer pinhole view vs the 1-layer one:
-#: 28.7 dB -> 31.5 dB.
+#: 28.7 dB -> 31.5 dB. Since fragment_depth_interval() (splat_fragment.glsl) a fragment on its
+#: splat's tangent plane takes the plane's depth and the range of RANGE_DEVIATION_FACTOR below
+#: (at least RANGE_MIN_RADII disc radii) plus the CoC term; the rest of this range only widens
+#: fragments beyond the disc, by as much as their depth is uncertain there.
 RANGE_FRINGE_SIGMAS = 1.5
 #: A fragment on its splat's tangent plane has a range of this many plane deviations (the
 #: splat record's ``deviation``, surfels.area.plane_deviation: how far its 16 nearest
