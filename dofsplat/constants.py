@@ -125,7 +125,12 @@ DEFAULT_LAYER_CAP = 4
 #: pinhole frame 202-207 -> 283-300 ms (llvmpipe), its silhouette band 23.1 -> 28.2 dB and the
 #: whole frame 31.7 -> 37.0 dB against the supersampled render.
 PINHOLE_LAYERS = 2
-#: A pixel of a layer whose kernel sum is below this is empty (no division blow-up at fringes).
+#: A layer's pixel whose kernel sum is below this is too faint to place: the resolve neither
+#: merges nor separates surfaces by it (its mean depth and range come from a few far tails) but
+#: still composites its light, into the surface open in front of it or alone; the postfilter
+#: and view_depth() take it for background. Dropping such pixels, as the resolve once did, lost
+#: 5.4 % of the light of a 4 mm patch blurred over a 10 px CoC (1.8e-4 of coverage a pixel;
+#: fast 0.0530 against accum 0.0560), the bokeh of any small bright point.
 EMPTY_COVERAGE = 1e-4
 #: Clear value of a layer's visibility bound (view depth / depth_scale): no bound at the pixel.
 EMPTY_DEPTH = 1.0

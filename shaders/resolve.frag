@@ -5,7 +5,9 @@
 // spans several layers whose pieces add up to its coverage, and compositing those "over" each
 // other would darken it, while two surfaces each covering the pixel are an occlusion), then
 // composite the merged surfaces over the background with
-// alpha = clamp(sum rho, 0, 1) * opacity.
+// alpha = clamp(sum rho, 0, 1) * opacity. A layer too faint to place (sum rho below
+// EMPTY_COVERAGE: a few far kernel tails, such as a small bright point's bokeh) decides no merge:
+// its light joins the surface open in front of it, or is composited alone.
 // Colour and coverage come from the (sum rho c, sum rho) target, which may be float16; which
 // layers are present and which merge, and the mean depth, range and opacity, come from the
 // float32 (sum rho z, sum rho opacity, sum rho merge range, sum rho) target alone, so the precision
@@ -40,12 +42,21 @@ void main() {
         if (i >= layer_count) break;
         vec4 cw = texelFetch(layer_color_weight[i], pixel, 0);
         vec4 dor = texelFetch(layer_depth_opacity_range[i], pixel, 0);
-        if (dor.w < EMPTY_COVERAGE) continue;
-        bool same_surface = group_dor.w >= EMPTY_COVERAGE
+        if (dor.w <= 0.0) continue;
+        if (dor.w < EMPTY_COVERAGE) {
+            if (group_dor.w > 0.0) {
+                group_cw += cw;
+                group_dor += dor;
+            } else {
+                composite(cw, dor);
+            }
+            continue;
+        }
+        bool same_surface = group_dor.w > 0.0
             && dor.x / dor.w - group_dor.x / group_dor.w
                <= LAYER_MERGE_RANGES * (dor.z / dor.w + group_dor.z / group_dor.w)
             && group_dor.w + dor.w <= 1.0 + MERGE_COVERAGE_SLACK;
-        if (!same_surface && group_dor.w >= EMPTY_COVERAGE) {
+        if (!same_surface && group_dor.w > 0.0) {
             composite(group_cw, group_dor);
             group_cw = vec4(0.0);
             group_dor = vec4(0.0);
@@ -53,6 +64,6 @@ void main() {
         group_cw += cw;
         group_dor += dor;
     }
-    if (group_dor.w >= EMPTY_COVERAGE) composite(group_cw, group_dor);
+    if (group_dor.w > 0.0) composite(group_cw, group_dor);
     out_image = vec4(composited + transmittance * background, 1.0 - transmittance);
 }

@@ -75,12 +75,19 @@ def test_point_spread_matches_the_lens(renderer):
     radii = (coc - 1.0, coc, coc + 1.0)
     fast_e, truth_e = _energy_within(fast, radii), _energy_within(truth, radii)
     print(f"energy within R-1, R, R+1: splat {fast_e}, accum {truth_e}")
-    assert np.allclose(fast_e, truth_e, atol=0.05)
-    # the same total light (the pinhole views of accum resolve the sub-pixel patch's coverage)
-    assert fast[..., 0].sum() == pytest.approx(truth[..., 0].sum(), rel=0.05)
-    # the Gaussian of the disc's variance puts visibly more of it inside R - 1
+    assert np.allclose(fast_e, truth_e, atol=0.02)  # measured within 0.0012
+    # The same total light (the pinhole views of accum resolve the sub-pixel patch's coverage):
+    # measured within 0.02 %. While the resolve dropped pixels below EMPTY_COVERAGE (this
+    # patch leaves 1.8e-4 a pixel) the fast method lost 5.4 % of it, and the energy inside
+    # R - 1 and R read 0.83 and 0.98 against accum's 0.81 and 0.96.
+    assert fast[..., 0].sum() == pytest.approx(truth[..., 0].sum(), rel=0.01)
+    # The Gaussian of the disc's variance (sigma = R / 2) spreads it past the disc: inside R
+    # 0.87 of it (a pure Gaussian's 1 - e^-2 = 0.86) where the lens puts 0.96; inside R - 1
+    # the two nearly agree (0.81 and 0.81).
     gaussian = renderer.render(apply_overrides(scene, kernel="gaussian"))
-    assert _energy_within(gaussian, radii)[0] > truth_e[0] + 0.04
+    gaussian_e = _energy_within(gaussian, radii)
+    print(f"gaussian kernel: {gaussian_e}")
+    assert gaussian_e[1] < truth_e[1] - 0.05
 
 
 def test_coverage_inside_a_blurred_surface_stays_one(renderer):

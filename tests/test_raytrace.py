@@ -108,6 +108,11 @@ def _crossing(profile: np.ndarray, level: float) -> float:
     return i - 0.5 + (level - profile[i - 1]) / (profile[i] - profile[i - 1])
 
 
+def _step_position(profile: np.ndarray) -> float:
+    """Column of the 0 -> 1 step with the same area as a rising coverage profile."""
+    return len(profile) - float(profile.sum())
+
+
 def test_blurred_edge_is_the_lens_disc(renderer):
     """The out-of-focus edge of a plane is the disc's edge spread function of radius R: its
     support is 2R wide and its 10-90 % width is 2 * 0.6870 R = 1.374 R (not 2R: a disc's ESF
@@ -131,6 +136,29 @@ def test_blurred_edge_is_the_lens_disc(renderer):
     assert np.abs(profile - expected).max() < 0.06  # the box filter and 256 lens samples
     renderer.render(scene)
     assert renderer.stats["max_coc_px"] == pytest.approx(coc, rel=1e-3)
+
+
+@pytest.mark.parametrize("spacing", [0.08, 0.12, 0.16])
+@pytest.mark.parametrize("edge_px", [24.0, 24.3])
+def test_pinhole_edge_crosses_one_half_on_the_true_edge(renderer, spacing, edge_px):
+    """Issue 12: in the default (two-layer) pinhole frame a plane's border is partial coverage
+    whose 1/2 crossing lies on the true edge within 0.2 px, at surfel spacings of 0.9-1.8 px.
+    The renderer's crossing is interpolated linearly between pixel centres (its profile is
+    smooth over about 2 px); the truth, a box-filtered step, which that interpolation would
+    misplace, is checked by where a step of its area lies. Measured 0.01-0.13 px; before the
+    border's area weights came from the grid continued past it (surfels.shapes._ghost_ring)
+    the crossing was 0.24-0.4 px outside."""
+    data, _ = _edge_scene(48, 16)
+    eta = 16 / (2.0 * math.tan(math.radians(40.0) / 2.0))
+    shift = (edge_px - 24.0) / eta * 2.0  # scene units at depth 2
+    model = {**data["model"][0], "spacing": spacing, "translate": [2.0 + shift, 0.0, -2.0]}
+    scene = scene_from_dict({**data, "lens": {"aperture_radius": 0.0}, "model": [model]},
+                            Path("."), "pinhole edge")
+    truth = raytrace(scene, lens_samples=1, pixel_samples=64)[..., 3].mean(axis=0)
+    assert abs(_step_position(truth) - edge_px) < 0.02
+    splat = renderer.render(scene)[..., 3].astype(np.float64).mean(axis=0)
+    print(f"spacing {spacing}: 1/2 at {_crossing(splat, 0.5):.3f} px, true {edge_px}")
+    assert abs(_crossing(splat, 0.5) - edge_px) < 0.2
 
 
 def test_refuses_what_it_cannot_trace():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from dofsplat.surfels import shapes
+from dofsplat.surfels.area import reconstruct_kernel_sum
 
 RED = (0.9, 0.1, 0.1)
 BLUE = (0.1, 0.1, 0.9)
@@ -52,6 +53,22 @@ def test_plane_interior_area_weights_are_the_cell_area():
     s = shapes.plane(size=(2.0, 2.0), spacing=spacing)
     interior = np.all(np.abs(s.position[:, [0, 2]]) < 0.7, axis=1)
     np.testing.assert_allclose(np.median(s.area[interior]), spacing**2, rtol=0.05)
+
+
+def test_plane_weights_sum_to_its_area_and_its_coverage_halves_on_the_edge():
+    """The border's weights come from the grid continued past it (shapes._ghost_ring): the
+    weights add up to the plane's area (measured 0.998; without the ghost samples 1.065) and
+    the coverage across a border falls through 1/2 on the edge (measured 0.04 spacing inside;
+    without them 0.28 spacing outside)."""
+    spacing = 0.05
+    s = shapes.plane(size=(1.0, 0.6), spacing=spacing)
+    assert s.area.sum() == pytest.approx(0.6, rel=0.01)
+    x = np.linspace(0.4, 0.6, 201)
+    profile = np.mean([reconstruct_kernel_sum(np.c_[x, 0 * x, 0 * x + z], s.position, s.normal,
+                                              s.radius, s.area)
+                       for z in np.linspace(-0.2, 0.2, 21)], axis=0)
+    half = x[np.argmax(profile < 0.5)]
+    assert abs(half - 0.5) < 0.1 * spacing
 
 
 def test_plane_checker_colours_follow_parity():

@@ -167,38 +167,43 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
     """Normalise, merge layers of one surface, composite front to back over the background.
     Colour and coverage come from ``color_weights``; presence, merging and the mean depth, range
     and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in
-    resolve.frag. Returns (H, W, 4) RGBA in GL orientation; A is the total coverage
-    1 - transmittance."""
+    resolve.frag. A layer's pixel below EMPTY_COVERAGE decides no merge: it joins the open
+    group, or is composited alone where none is open. Returns (H, W, 4) RGBA in GL orientation;
+    A is the total coverage 1 - transmittance."""
     shape = (view.height, view.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
     group_cw = np.zeros((*shape, 4))
     group_dor = np.zeros((*shape, 4))
 
-    def composite(mask: np.ndarray) -> None:
+    def composite(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
         nonlocal composited, transmittance
-        weight = np.where(mask, group_cw[..., 3], 1.0)
-        opacity = group_dor[..., 1] / np.where(mask, group_dor[..., 3], 1.0)
+        weight = np.where(mask, cw[..., 3], 1.0)
+        opacity = dor[..., 1] / np.where(mask, dor[..., 3], 1.0)
         coverage = weight / OPAQUE_COVERAGE if single_layer_resolve else weight
         alpha = np.where(mask, np.clip(coverage, 0, 1) * opacity, 0.0)
-        color = group_cw[..., :3] / np.where(weight > 0, weight, 1.0)[..., None]
+        color = cw[..., :3] / np.where(weight > 0, weight, 1.0)[..., None]
         composited = composited + (transmittance * alpha)[..., None] * color
         transmittance = transmittance * (1 - alpha)
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
+        open_group = group_dor[..., 3] > 0
+        faint = (dor[..., 3] > 0) & (dor[..., 3] < EMPTY_COVERAGE)
+        composite(faint & ~open_group, cw, dor)
+        join = faint & open_group
         present = dor[..., 3] >= EMPTY_COVERAGE
-        open_group = group_dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
         gw = np.where(open_group, group_dor[..., 3], 1.0)
         gap = dor[..., 0] / w - group_dor[..., 0] / gw
         same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
         same &= group_dor[..., 3] + dor[..., 3] <= 1.0 + MERGE_COVERAGE_SLACK
         close = present & open_group & ~same
-        composite(close)
+        composite(close, group_cw, group_dor)
         group_cw[close] = 0
         group_dor[close] = 0
-        group_cw[present] += cw[present]
-        group_dor[present] += dor[present]
-    composite(group_dor[..., 3] >= EMPTY_COVERAGE)
+        add = present | join
+        group_cw[add] += cw[add]
+        group_dor[add] += dor[add]
+    composite(group_dor[..., 3] > 0, group_cw, group_dor)
     rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
     return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)

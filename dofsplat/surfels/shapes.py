@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from dofsplat.constants import KERNEL_CUTOFF_SIGMA, SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels
 from dofsplat.surfels.area import area_weights
 
@@ -73,19 +74,23 @@ def plane(
     """A ``size = (w, d)`` rectangle in the xz plane (y = 0), normal +y, centred at the origin.
 
     A jittered grid of ceil(w / spacing) x ceil(d / spacing) samples: the grid step never
-    exceeds ``spacing``, so discs of radius ``spacing`` cover it without holes.
-    ``pattern_scale`` defaults to max(w, d) / 8.
+    exceeds ``spacing``, so discs of radius ``spacing`` cover it without holes. The area
+    weights are those of the grid continued past the border (:func:`_ghost_ring`), so the
+    coverage falls to 1/2 on the rectangle's edge. ``pattern_scale`` defaults to max(w, d) / 8.
     """
     w, d = _positive_floats(size, 2, "size")
     spacing = _spacing(spacing, w * d)
     _check_count(_grid_count(w, d, spacing))
     rng = np.random.default_rng(seed)
     u, v = _jittered_grid(w, d, spacing, jitter, rng)
+    gu, gv = _ghost_ring(w, d, spacing, jitter, _ghost_rng(seed))
     position = np.stack([u, np.zeros_like(u), v], axis=1)
+    ghosts = np.stack([gu, np.zeros_like(gu), gv], axis=1)
     normal = np.broadcast_to(np.array([0.0, 1.0, 0.0]), position.shape)
     scale = _pattern_scale(pattern_scale, max(w, d) / DEFAULT_PATTERN_CELLS)
     parity = _checker_parity(position[:, [0, 2]], scale)
-    return _finish(position, normal, spacing, color, pattern, color2, parity)
+    return _finish(position, normal, spacing, color, pattern, color2, parity,
+                   ghosts=(ghosts, np.broadcast_to(normal[:1], ghosts.shape)))
 
 
 def sphere(
@@ -137,7 +142,12 @@ def box(
 
     Each face is sampled like :func:`plane` and carries its outward normal. Surfels near an edge
     belong to one face only; their discs reach over the edge by up to ``spacing``, which keeps
-    the silhouette closed. ``pattern_scale`` defaults to max(w, h, d) / 8.
+    the silhouette closed. Unlike :func:`plane`'s, the faces' area weights are found without
+    ghost samples: each face's coverage then reaches past its edges (its 1/2 crossing 0.28
+    spacing out), which closes the creases, where a face seen at a grazing angle has too short a
+    projected tail to complement its neighbour's (with ghost samples 4-10 % of what lies behind
+    showed along the default scene's box edges, and the chessboard's `accum` lost 0.5 dB against
+    the ray-traced truth). ``pattern_scale`` defaults to max(w, h, d) / 8.
     """
     extent = np.array(_positive_floats(size, 3, "size"))
     faces_area = 2.0 * (extent[0] * extent[1] + extent[1] * extent[2] + extent[0] * extent[2])
@@ -231,6 +241,36 @@ def _jittered_grid(
     return np.clip(u, -w / 2, w / 2), np.clip(v, -d / 2, d / 2)
 
 
+def _ghost_rng(seed: int) -> np.random.Generator:
+    """The ghost samples' own stream: the shape's samples stay those of ``seed`` alone."""
+    return np.random.default_rng([seed, 1])
+
+
+def _ghost_ring(
+    w: float, d: float, spacing: float, jitter: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """The jittered grid of :func:`_jittered_grid` continued past the rectangle's border, as
+    far as a border sample's kernel reaches (KERNEL_CUTOFF_SIGMA sigmas of a radius-``spacing``
+    kernel): the samples outside [-w/2, w/2] x [-d/2, d/2] only.
+
+    They only take part in the area-weight iteration. Without them a border sample's weight
+    grows until its own centre sums to 1, which moved the coverage's 1/2 crossing 0.28 spacing
+    outside the edge and made a plane's total weight 6.5 % more than its area; with them the
+    crossing is on the edge and the total is the area (0.996 on a jittered 20 x 20 plane).
+    """
+    nu, nv = math.ceil(w / spacing), math.ceil(d / spacing)
+    du, dv = w / nu, d / nv
+    reach = KERNEL_CUTOFF_SIGMA * SIGMA_PER_RADIUS * spacing
+    mu, mv = math.ceil(reach / du), math.ceil(reach / dv)
+    iu, iv = np.meshgrid(np.arange(-mu, nu + mu), np.arange(-mv, nv + mv))
+    outside = ((iu < 0) | (iu >= nu) | (iv < 0) | (iv >= nv)).ravel()
+    u = (iu.ravel()[outside] + 0.5) * du - w / 2
+    v = (iv.ravel()[outside] + 0.5) * dv - d / 2
+    u = u + rng.uniform(-0.5, 0.5, u.shape) * jitter * du
+    v = v + rng.uniform(-0.5, 0.5, v.shape) * jitter * dv
+    return u, v
+
+
 def _checker_parity(coords: np.ndarray, scale: float) -> np.ndarray:
     """Parity (0 or 1) of the sum of floor(coord / scale) over the given coordinate columns."""
     cells = np.floor(coords / scale).astype(np.int64)
@@ -245,8 +285,11 @@ def _finish(
     pattern: str | None,
     color2: Sequence[float],
     odd: np.ndarray,
+    ghosts: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Surfels:
-    """Colour the samples, attach radius = spacing and the partition-of-unity area weights."""
+    """Colour the samples, attach radius = spacing and the partition-of-unity area weights
+    (found over the samples and the ``ghosts``' (positions, normals), whose own weights are
+    dropped)."""
     if pattern not in (None, *PATTERNS):
         raise ValueError(f"pattern must be None or one of {PATTERNS} (got {pattern!r})")
     n = len(position)
@@ -256,5 +299,11 @@ def _finish(
         rgb[odd] = np.asarray(color2, np.float32)
     normal = np.ascontiguousarray(normal, np.float64)
     radius = np.full(n, spacing, np.float32)
-    area = area_weights(position, normal, radius)
+    if ghosts is None:
+        area = area_weights(position, normal, radius)
+    else:
+        ghost_position, ghost_normal = ghosts
+        area = area_weights(np.concatenate([position, ghost_position]),
+                            np.concatenate([normal, ghost_normal]),
+                            np.full(n + len(ghost_position), spacing, np.float32))[:n]
     return Surfels(position, normal, radius, rgb, np.ones(n, np.float32), area)
