@@ -15,9 +15,15 @@ from scipy.stats import ncx2
 from truth import accum_truth
 
 from dofsplat.bench.common import aperture_for_coc
-from dofsplat.constants import DISC_PROFILE_MAX_SIGMAS, KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS
+from dofsplat.constants import (
+    DISC_PROFILE_MAX_SIGMAS,
+    EMPTY_COVERAGE,
+    KERNEL_CUTOFF_SIGMA,
+    KERNEL_TRUNCATED_MASS,
+)
 from dofsplat.disc_profile import disc_profile
 from dofsplat.errors import DofsplatError
+from dofsplat.reference.render import render_reference
 from dofsplat.scene.config import apply_overrides
 
 
@@ -81,6 +87,11 @@ def test_point_spread_matches_the_lens(renderer):
     # patch leaves 1.8e-4 a pixel) the fast method lost 5.4 % of it, and the energy inside
     # R - 1 and R read 0.83 and 0.98 against accum's 0.81 and 0.96.
     assert fast[..., 0].sum() == pytest.approx(truth[..., 0].sum(), rel=0.01)
+    # Its faint rim (124 pixels below EMPTY_COVERAGE here) resolves alike on the GPU and in
+    # the NumPy twin (measured within 3e-8).
+    faint = (fast[..., 3] > 0) & (fast[..., 3] < EMPTY_COVERAGE)
+    assert faint.sum() > 50
+    np.testing.assert_allclose(fast, render_reference(scene), rtol=0, atol=1e-6)
     # The Gaussian of the disc's variance (sigma = R / 2) spreads it past the disc: inside R
     # 0.87 of it (a pure Gaussian's 1 - e^-2 = 0.86) where the lens puts 0.96; inside R - 1
     # the two nearly agree (0.81 and 0.81).
