@@ -110,7 +110,7 @@ MAX_LAYERS = 8
 LAYER_BOUND_SIGMA = 2.0
 #: Layers accumulated by one draw (two colour targets each; GL 4.3 guarantees 8 draw buffers).
 LAYERS_PER_PASS = 4
-#: Layers used when the scene needs more than one (lens blur or transparency).
+#: Layers of a view of a scene with something transparent, all of them bounded.
 DEFAULT_LAYER_CAP = 4
 #: Layers of an opaque view without CoC blur (a pinhole frame, each lens sample of "accum"): a
 #: silhouette's anti-aliasing fringe is a layer of partial coverage over the surface behind it.
@@ -125,6 +125,17 @@ DEFAULT_LAYER_CAP = 4
 #: pinhole frame 202-207 -> 283-300 ms (llvmpipe), its silhouette band 23.1 -> 28.2 dB and the
 #: whole frame 31.7 -> 37.0 dB against the supersampled render.
 PINHOLE_LAYERS = 2
+#: Layers of an opaque view with CoC blur, the last one unbounded too: two bounded layers take
+#: the blurred fringes in front, and what lies behind them is one surface in nearly every pixel.
+#: Against four bounded layers (the default scene at 160x120 vs accum 256, llvmpipe, one run):
+#: CoC 2 / 8 / 32 px 47.08 / 39.42 / 32.64 dB in 424 / 282 / 188 ms, three with the last
+#: unbounded 47.32 / 39.38 / 32.62 dB in 317 / 231 / 124 ms (four with the last unbounded
+#: 47.04 / 39.37 / 32.64 in 368 / 257 / 168 ms); the scans at 200x150, CoC 2 / 8 px: bunnies
+#: 44.45 -> 44.51 / 39.36 -> 39.62, chameleon 43.85 / 39.19 unchanged, igea 43.71 -> 43.72 /
+#: 42.11 -> 42.12 dB. The pinhole rule (two, the last unbounded) lost 1.2 and 3.3 dB on the
+#: bunnies and the chameleon at 2 px (a noisy surface's pieces behind its first layer were
+#: averaged with the backdrop) and 0.9 dB on the default scene at 32 px.
+OPAQUE_BLURRED_LAYERS = 3
 #: A layer's pixel whose kernel sum is below this is too faint to place: the resolve neither
 #: merges nor separates surfaces by it (its mean depth and range come from a few far tails) but
 #: still composites its light, into the surface open in front of it or alone; the postfilter

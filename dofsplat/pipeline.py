@@ -9,6 +9,7 @@ from dofsplat.constants import (
     ALPHA_SHARP_FOOTPRINTS,
     ALPHA_SLAB_COCS,
     DEFAULT_LAYER_CAP,
+    OPAQUE_BLURRED_LAYERS,
     PINHOLE_LAYERS,
 )
 from dofsplat.lod import node_levels, select_nodes
@@ -26,28 +27,27 @@ def scene_is_opaque(scene: Scene) -> bool:
 
 
 def layer_budget(scene: Scene, blurred: bool) -> int:
-    """Surface layers to peel for one view: ``render.layers`` when the user set it; otherwise
-    PINHOLE_LAYERS for an opaque view without CoC blur (the front surface, and behind its
-    silhouettes' fringes the surface they partly cover) and DEFAULT_LAYER_CAP where the lens
-    blurs or something is transparent (``blurred``: the view has CoC blur, ``View.blurred``).
+    """Surface layers to peel for one view: ``render.layers`` when the user set it; otherwise,
+    for an opaque scene, PINHOLE_LAYERS without CoC blur (the front surface, and behind its
+    silhouettes' fringes the surface they partly cover) and OPAQUE_BLURRED_LAYERS with it
+    (``blurred``: ``View.blurred``), and DEFAULT_LAYER_CAP where something is transparent.
     Peeling stops earlier when a layer comes out empty."""
     if scene.render.layers is not None:
         return scene.render.layers
-    return PINHOLE_LAYERS if _opaque_pinhole(scene, blurred) else DEFAULT_LAYER_CAP
+    if not scene_is_opaque(scene):
+        return DEFAULT_LAYER_CAP
+    return OPAQUE_BLURRED_LAYERS if blurred else PINHOLE_LAYERS
 
 
-def _opaque_pinhole(scene: Scene, blurred: bool) -> bool:
-    return not blurred and scene_is_opaque(scene)
-
-
-def unbounded_last_layer(scene: Scene, blurred: bool) -> bool:
-    """Whether the view's last layer takes every fragment behind the ones before it, without a
-    visibility pass of its own: the automatic budget of an opaque view without CoC blur. Its
-    second layer only shows through the anti-aliasing fringe of the first layer's silhouettes,
-    where what lies behind is one surface but for rare stacks of several (their fringe pixels
-    then show the coverage-weighted mean of the stack), so a visibility pass to bound it would
-    cost a third more for the same image."""
-    return scene.render.layers is None and _opaque_pinhole(scene, blurred)
+def unbounded_last_layer(scene: Scene) -> bool:
+    """Whether a view's last layer takes every fragment behind the ones before it, without a
+    visibility pass of its own: the automatic budget of an opaque scene. In a pinhole view the
+    second layer only shows through the anti-aliasing fringe of the first layer's silhouettes;
+    under blur the layers in front take the blurred fringes. Either way what lies behind is one
+    surface in nearly every pixel (a stack of several there shows its coverage-weighted mean),
+    so bounding it would cost a visibility pass for the same image (constants: PINHOLE_LAYERS,
+    OPAQUE_BLURRED_LAYERS)."""
+    return scene.render.layers is None and scene_is_opaque(scene)
 
 
 def method_views(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[View]:

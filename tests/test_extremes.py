@@ -14,7 +14,7 @@ from conftest import CARD_OVER_WALL, make_scene, psnr
 from scipy.ndimage import binary_erosion
 
 from dofsplat.cli import main as cli_main
-from dofsplat.constants import DEFAULT_LAYER_CAP, EMPTY_COVERAGE, PINHOLE_LAYERS
+from dofsplat.constants import EMPTY_COVERAGE, OPAQUE_BLURRED_LAYERS, PINHOLE_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import passes as passes_module
 from dofsplat.gl import renderer as renderer_module
@@ -221,11 +221,12 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     """epsilon far below the depth spread of neighbouring splats (scale 1e-3: ~3e-5 scene units
     against ~1e-2 between neighbours on the sphere's flanks) keeps in each layer only the
     fragments within 2 epsilon of the nearest one: a sliver of the coverage, too thin to be
-    merged with the next. Blurred (four bounded layers), the layers run out on slivers and the
-    sphere all but vanishes: mean coverage inside it 0.995 -> 0.04. Pinhole, the second layer is
-    unbounded (dofsplat.pipeline.unbounded_last_layer) and takes every fragment the sliver left:
-    the sphere stays covered, 1.00 -> 0.93 (0.99 while the kernels' whole 3-sigma tails bounded
-    the layer; LAYER_BOUND_SIGMA = 2 makes the slivers thinner still). With render.layers = 1
+    merged with the next. The last layer is unbounded (dofsplat.pipeline.unbounded_last_layer)
+    and takes every fragment the slivers left, so the sphere stays covered: pinhole (two
+    layers) 1.00 -> 0.93 (0.99 while the kernels' whole 3-sigma tails bounded the layer;
+    LAYER_BOUND_SIGMA = 2 makes the slivers thinner still), blurred (three) 0.995 -> 0.98 (with
+    four bounded layers, before OPAQUE_BLURRED_LAYERS, they ran out on slivers and the sphere
+    all but vanished: 0.04). With render.layers = 1
     the single layer is bounded by the discs and thresholded at OPAQUE_COVERAGE: holes where a
     sliver stays under it
     (1.00 -> 0.77). Finite throughout, and the GPU agrees with the reference (the layer bounds
@@ -236,13 +237,10 @@ def test_tiny_depth_range_splits_a_sphere_into_see_through_layers(renderer, lens
     default = _finite(_matches_reference(renderer, scene))
     tiny = _finite(_matches_reference(renderer, apply_overrides(scene, depth_range_scale=1e-3)))
     assert default[inside, 3].mean() > 0.99
-    if lens:
-        assert tiny[inside, 3].mean() < 0.2
-    else:
-        assert tiny[inside, 3].mean() > 0.9
+    assert tiny[inside, 3].mean() > 0.9
     renderer.render(apply_overrides(scene, depth_range_scale=1e-3))
-    # every layer spent on slivers
-    assert renderer.stats["layers"] == (DEFAULT_LAYER_CAP if lens else PINHOLE_LAYERS)
+    # every layer spent, the bounded ones on slivers
+    assert renderer.stats["layers"] == (OPAQUE_BLURRED_LAYERS if lens else PINHOLE_LAYERS)
     if not lens:
         single = _finite(_matches_reference(renderer, apply_overrides(
             scene, depth_range_scale=1e-3, layers=1)))

@@ -11,7 +11,7 @@ import pytest
 from conftest import make_scene, psnr
 from truth import accum_truth
 
-from dofsplat.constants import PINHOLE_LAYERS
+from dofsplat.constants import OPAQUE_BLURRED_LAYERS, PINHOLE_LAYERS
 
 W, H = 120, 90
 
@@ -122,13 +122,14 @@ def test_three_surfaces_overlapping_in_depth(renderer):
 
 def test_layers_only_as_needed(renderer):
     """PINHOLE_LAYERS for an opaque pinhole frame (a silhouette's fringe over what lies behind
-    it); up to DEFAULT_LAYER_CAP under blur or transparency; --layers caps."""
+    it); up to OPAQUE_BLURRED_LAYERS under blur and DEFAULT_LAYER_CAP with transparency;
+    --layers caps."""
     opaque = [_card(1.0, -1.0, 0.0, [0.9, 0.3, 0.1], [0.9, 0.8, 0.1]),
               _card(3.0, -2.0, 2.0, [0.1, 0.4, 0.9], [0.9, 0.9, 0.9], spacing=0.03)]
     renderer.render(_scene(opaque, aperture=0.0, focus=3.0))
     assert renderer.stats["layers"] == PINHOLE_LAYERS
     renderer.render(_scene(opaque, aperture=0.06, focus=3.0))
-    assert 2 <= renderer.stats["layers"] <= 4
+    assert 2 <= renderer.stats["layers"] <= OPAQUE_BLURRED_LAYERS
     see_through = [dict(opaque[0], opacity=0.5), opaque[1]]
     renderer.render(_scene(see_through, aperture=0.0, focus=3.0))
     assert renderer.stats["layers"] >= 2

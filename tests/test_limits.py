@@ -4,6 +4,7 @@ targets take against the machine's, decided before any work."""
 import pytest
 from conftest import CARD_OVER_WALL, make_scene
 
+from dofsplat.constants import DEFAULT_LAYER_CAP, OPAQUE_BLURRED_LAYERS
 from dofsplat.errors import DofsplatError
 from dofsplat.gl import limits
 from dofsplat.scene.config import apply_overrides
@@ -51,7 +52,10 @@ def test_layers_at_most_follows_the_layer_budget():
     scene = make_scene(CARD_OVER_WALL)
     blurred = apply_overrides(scene, aperture_radius=0.05, focus_distance=2.0)
     assert limits.layers_at_most(scene, "splat") == 2  # opaque pinhole view
-    assert limits.layers_at_most(blurred, "splat") == 4
+    assert limits.layers_at_most(blurred, "splat") == OPAQUE_BLURRED_LAYERS
+    translucent = {**CARD_OVER_WALL, "model": [{**CARD_OVER_WALL["model"][0], "opacity": 0.5},
+                                               *CARD_OVER_WALL["model"][1:]]}
+    assert limits.layers_at_most(make_scene(translucent), "splat") == DEFAULT_LAYER_CAP
     assert limits.layers_at_most(blurred, "accum") == 2  # its lens views are pinhole views
     assert limits.layers_at_most(apply_overrides(blurred, layers=7), "splat") == 7
 

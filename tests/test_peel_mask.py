@@ -71,7 +71,7 @@ def test_mask_matches_reference(renderer, name):
     screen = screen_splats(scene_splats(scene), view)
     frags = rasterize(screen, view)
     budget = layer_budget(scene, view.blurred)
-    bounded = budget - 1 if unbounded_last_layer(scene, view.blurred) else budget
+    bounded = budget - 1 if unbounded_last_layer(scene) else budget
     # The mask after each visibility pass that another may follow (of a bounded layer but the
     # last).
     mask, previous = None, None

@@ -130,7 +130,7 @@ def splat_draws(scene: Scene, view: View, layers: int) -> int:
     layer is unbounded, which has none) and the accumulation groups."""
     budget = layer_budget(scene, view.blurred)
     visibility = layers + (1 if layers < budget else 0)
-    if layers == budget and unbounded_last_layer(scene, view.blurred):
+    if layers == budget and unbounded_last_layer(scene):
         visibility -= 1
     return visibility + math.ceil(layers / LAYERS_PER_PASS)
 

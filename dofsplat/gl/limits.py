@@ -31,8 +31,8 @@ RESOLVE_BYTES = 16
 POSTFILTER_BYTES = 8 + 16
 #: The image read back and written by the host: the texture's bytes, the float32 array, the
 #: flipped copy and the PNG encoding's temporaries. Measured: 4096x3072, pinhole (2 layers) and
-#: blurred (4 layers), peak resident memory less that of a 64x48 frame: 176 and 240 bytes per
-#: pixel, 88 and 80 of them beyond the GL targets.
+#: blurred (4 layers, before OPAQUE_BLURRED_LAYERS), peak resident memory less that of a 64x48
+#: frame: 176 and 240 bytes per pixel, 88 and 80 of them beyond the GL targets.
 HOST_BYTES = 80
 #: The float64 RGBA sum of the lens-sample views (method accum).
 ACCUM_SUM_BYTES = 32

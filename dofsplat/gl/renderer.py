@@ -154,7 +154,7 @@ class Renderer:
         targets = self._layer_targets(size, scene.render.accumulation_precision)
         values = view_uniforms(view)
         budget = layer_budget(scene, view.blurred)
-        unbounded = unbounded_last_layer(scene, view.blurred)
+        unbounded = unbounded_last_layer(scene)
         bounded = budget - 1 if unbounded else budget  # the layers with a visibility pass
         used: list[LayerTarget] = []
         for i in range(budget):  # bound the layers front to back until one is empty ...

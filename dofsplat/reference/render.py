@@ -90,7 +90,7 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
     frags = rasterize(screen, view)
     previous = None
     budget = layer_budget(scene, view.blurred)
-    unbounded = unbounded_last_layer(scene, view.blurred)
+    unbounded = unbounded_last_layer(scene)
     for i in range(budget):
         if unbounded and i == budget - 1:  # every fragment the layers before did not take
             depth = np.full((view.height, view.width), EMPTY_DEPTH)
