@@ -235,10 +235,15 @@ def _jittered_grid(
     nu, nv = math.ceil(w / spacing), math.ceil(d / spacing)
     du, dv = w / nu, d / nv
     u, v = np.meshgrid((np.arange(nu) + 0.5) * du - w / 2, (np.arange(nv) + 0.5) * dv - d / 2)
-    u, v = u.ravel(), v.ravel()
-    u = u + rng.uniform(-0.5, 0.5, u.shape) * jitter * du
-    v = v + rng.uniform(-0.5, 0.5, v.shape) * jitter * dv
+    u, v = _jitter(u.ravel(), v.ravel(), du, dv, jitter, rng)
     return np.clip(u, -w / 2, w / 2), np.clip(v, -d / 2, d / 2)
+
+
+def _jitter(u: np.ndarray, v: np.ndarray, du: float, dv: float, jitter: float,
+            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres moved by a uniform offset of at most jitter * step / 2 per axis."""
+    return (u + rng.uniform(-0.5, 0.5, u.shape) * jitter * du,
+            v + rng.uniform(-0.5, 0.5, v.shape) * jitter * dv)
 
 
 def _ghost_rng(seed: int) -> np.random.Generator:
@@ -266,9 +271,7 @@ def _ghost_ring(
     outside = ((iu < 0) | (iu >= nu) | (iv < 0) | (iv >= nv)).ravel()
     u = (iu.ravel()[outside] + 0.5) * du - w / 2
     v = (iv.ravel()[outside] + 0.5) * dv - d / 2
-    u = u + rng.uniform(-0.5, 0.5, u.shape) * jitter * du
-    v = v + rng.uniform(-0.5, 0.5, v.shape) * jitter * dv
-    return u, v
+    return _jitter(u, v, du, dv, jitter, rng)
 
 
 def _checker_parity(coords: np.ndarray, scale: float) -> np.ndarray:
