@@ -97,7 +97,10 @@ def test_ray_workers_render_the_local_executors_frames(in_tmp, cluster):
     manifest = _manifest(in_tmp / "ray")
     assert manifest["complete"] and [e["frame"] for e in manifest["frames"]] == [0, 1, 2, 3]
     workers = {e["worker"]["actor_id"] for e in manifest["frames"]}
-    assert len(workers) == 2  # both actors took frames
+    # Frames go to an actor once it answers `ready`; on a loaded machine the second actor can
+    # come up after the first has rendered all four (seen once, with a benchmark running
+    # beside the suite), so the split between the two is not asserted.
+    assert 1 <= len(workers) <= 2
     for entry in manifest["frames"]:
         assert entry["pid"] != os.getpid() and entry["worker"]["host"]
         assert entry["stats"]["width"] == 64 and "attempts" not in entry
