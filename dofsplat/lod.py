@@ -28,7 +28,6 @@ import numpy as np
 from dofsplat import cache, progress
 from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
-from dofsplat.surfels.area import surfel_plane_deviation
 from dofsplat.version import VERSION
 from dofsplat.view import View
 
@@ -128,7 +127,7 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
     levels = [dict(position=position, axis_u=t1, axis_v=t2,
                    color=surfels.color.astype(np.float64), alpha=surfels.alpha.astype(np.float64),
                    area=area, lod_variance=np.zeros(n),
-                   deviation=surfel_plane_deviation(surfels).astype(np.float64))]
+                   deviation=surfels.plane_deviation.astype(np.float64))]
     parents: list[np.ndarray] = []
     if n > ROOT_NODES:
         centre = 0.5 * (position.min(axis=0) + position.max(axis=0))

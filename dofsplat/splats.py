@@ -26,7 +26,6 @@ from dofsplat.constants import SIGMA_PER_RADIUS
 from dofsplat.lod import Hierarchy, load_or_build
 from dofsplat.scene import Model, Scene
 from dofsplat.surfels import Surfels, tangent_frame
-from dofsplat.surfels.area import surfel_plane_deviation
 
 SPLAT_FIELDS = (
     ("position", 3),
@@ -89,7 +88,7 @@ RECORD_BATCH = 1 << 18
 def surfel_splats(surfels: Surfels, anchor: np.ndarray, opacity: float = 1.0) -> np.ndarray:
     """Splat records for isotropic surfels."""
     out = np.zeros(len(surfels), SPLAT_DTYPE)
-    deviation = surfel_plane_deviation(surfels)
+    deviation = surfels.plane_deviation
     for start in range(0, len(surfels), RECORD_BATCH):
         part = slice(start, start + RECORD_BATCH)
         rows = out[part]  # a view: filling its fields fills ``out``

@@ -210,8 +210,8 @@ void main() {
     // The extent is the disc plus the prefilter's fringe in scene units: beyond the disc a
     // fragment's depth is the rim's or the extrapolated plane's (fragment_depth_interval()),
     // which on a tilted surface are off by up to the fringe's width times tan(theta).
-    float extent = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS
-                 + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
+    float disc_radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
+    float extent = disc_radius + RANGE_FRINGE_SIGMAS * sqrt(prefilter_variance) * zc / eta;
     float cos_theta = max(facing, 1e-6);
     float tan_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta;
     float angle_factor = clamp(RANGE_TAN_FACTOR * tan_theta, RANGE_MIN_RADII, RANGE_MAX_RADII);
@@ -221,7 +221,6 @@ void main() {
     // cos(theta) along the ray; at least one disc radius (a hidden surface a little below an
     // opaque flat one stays hidden), at most the angle-widened extent. Beyond the disc the
     // range grows by up to the rest of the extent at the viewing angle.
-    float disc_radius = max(length(in_axis_u), length(in_axis_v)) / SIGMA_PER_RADIUS;
     float tangent_range = min(max(RANGE_DEVIATION_FACTOR * in_deviation / cos_theta,
                                   RANGE_MIN_RADII * disc_radius),
                               angle_factor * extent);

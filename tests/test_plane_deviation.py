@@ -5,13 +5,13 @@ import numpy as np
 
 from dofsplat import lod
 from dofsplat.splats import hierarchy_splats, surfel_splats
-from dofsplat.surfels.area import plane_deviation, surfel_plane_deviation
+from dofsplat.surfels.area import plane_deviation
 from dofsplat.surfels.shapes import plane, sphere
 
 
 def test_a_jittered_plane_has_none_and_a_sphere_its_sag():
     flat = plane(size=(1.0, 1.0), spacing=0.02)
-    assert np.max(surfel_plane_deviation(flat)) < 1e-6
+    assert np.max(flat.plane_deviation) < 1e-6
     radius = 0.5
     ball = sphere(radius=radius, spacing=0.02)
     delta = plane_deviation(ball.position, ball.normal)
@@ -25,10 +25,10 @@ def test_a_jittered_plane_has_none_and_a_sphere_its_sag():
 def test_records_carry_it_and_nodes_bound_their_children():
     ball = sphere(radius=0.5, spacing=0.03)
     rows = surfel_splats(ball, np.zeros(3))
-    np.testing.assert_allclose(rows["deviation"][:, 0], surfel_plane_deviation(ball))
+    np.testing.assert_allclose(rows["deviation"][:, 0], ball.plane_deviation)
     h = lod.build_hierarchy(ball)
     assert h.levels >= 2
-    np.testing.assert_allclose(h.deviation[: h.level_offsets[1]], surfel_plane_deviation(ball))
+    np.testing.assert_allclose(h.deviation[: h.level_offsets[1]], ball.plane_deviation)
     child = np.flatnonzero(h.parent >= 0)
     assert (h.deviation[h.parent[child]] >= h.deviation[child]).all()
     normal = np.cross(h.axis_u, h.axis_v)

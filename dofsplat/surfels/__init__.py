@@ -6,6 +6,7 @@ normals, radii and area weights a source lacks.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -41,6 +42,14 @@ class Surfels:
 
     def __len__(self) -> int:
         return len(self.position)
+
+    @cached_property
+    def plane_deviation(self) -> np.ndarray:
+        """(N,) float32 :func:`dofsplat.surfels.area.plane_deviation` of these surfels, found
+        once (a k-NN query) for both the records without LOD and a hierarchy's level 0."""
+        from dofsplat.surfels.area import plane_deviation  # scipy, only when it is asked for
+
+        return plane_deviation(self.position, self.normal)
 
     def subset(self, index: np.ndarray) -> "Surfels":
         return Surfels(

@@ -281,12 +281,3 @@ def plane_deviation(position: np.ndarray, normal: np.ndarray,
         same = np.einsum("bkc,bc->bk", n_j, n_i) > SAME_SIDE_COS
         out[rows] = np.where(same, off, 0.0).max(axis=1)
     return out
-
-
-def surfel_plane_deviation(surfels) -> np.ndarray:
-    """``plane_deviation`` of a Surfels object, computed once per object (kept on it)."""
-    cached = getattr(surfels, "_plane_deviation", None)
-    if cached is None or len(cached) != len(surfels):
-        cached = plane_deviation(surfels.position, surfels.normal)
-        surfels._plane_deviation = cached
-    return cached

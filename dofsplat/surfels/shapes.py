@@ -301,12 +301,11 @@ def _finish(
     if pattern == "checker":
         rgb[odd] = np.asarray(color2, np.float32)
     normal = np.ascontiguousarray(normal, np.float64)
+    weighed_position, weighed_normal = position, normal
+    if ghosts is not None:  # the ghost samples take part; their own weights are dropped
+        weighed_position = np.concatenate([position, ghosts[0]])
+        weighed_normal = np.concatenate([normal, ghosts[1]])
+    area = area_weights(weighed_position, weighed_normal,
+                        np.full(len(weighed_position), spacing, np.float32))[:n]
     radius = np.full(n, spacing, np.float32)
-    if ghosts is None:
-        area = area_weights(position, normal, radius)
-    else:
-        ghost_position, ghost_normal = ghosts
-        area = area_weights(np.concatenate([position, ghost_position]),
-                            np.concatenate([normal, ghost_normal]),
-                            np.full(n + len(ghost_position), spacing, np.float32))[:n]
     return Surfels(position, normal, radius, rgb, np.ones(n, np.float32), area)
