@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from dofsplat import cache, progress
-from dofsplat.constants import SIGMA_PER_RADIUS
+from dofsplat.constants import KERNEL_CUTOFF_SIGMA, SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
 from dofsplat.version import VERSION
 from dofsplat.view import View
@@ -75,6 +75,22 @@ class Hierarchy:
         (60 ms a frame at 1.4M nodes)."""
         return np.maximum(np.einsum("ij,ij->i", self.axis_u, self.axis_u),
                           np.einsum("ij,ij->i", self.axis_v, self.axis_v))
+
+    @functools.cached_property
+    def subtree_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M,) per node, for ``nodes_in_view``: the largest distance from its centre of a node
+        centre below it (scene units), and the largest long-axis sigma of it and the nodes
+        below it. Built bottom up (a parent's bounds contain its children's), once per
+        hierarchy."""
+        radius = np.zeros(len(self))
+        sigma = np.sqrt(self.long_axis_variance)
+        for level in range(self.levels - 1):
+            lo, hi = self.level_offsets[level], self.level_offsets[level + 1]
+            parent = self.parent[lo:hi]
+            reach = np.linalg.norm(self.position[lo:hi] - self.position[parent], axis=1)
+            np.maximum.at(radius, parent, reach + radius[lo:hi])
+            np.maximum.at(sigma, parent, sigma[lo:hi])
+        return radius, sigma
 
 
 def _direction_class(normal: np.ndarray) -> np.ndarray:
@@ -245,6 +261,69 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float) 
     n0 = h.level_offsets[1]  # level 0: every surfel without a selected ancestor
     selected[:n0] = ~covered[h.parent[:n0]] if h.levels > 1 else True
     return np.flatnonzero(selected)
+
+
+#: ``nodes_in_view`` keeps a node unless its subtree lies outside the image by more than this
+#: factor times the largest screen bound any node of it can have, plus CULL_MARGIN_PX: the
+#: setup stage would cull each of them anyway (its bound is at most DISC_BOUND_PER_COC R +
+#: 3 sigma for the disc, 3 kappa R + 3 sigma for the Gaussian), so the image is the same and
+#: the setup pass sets up only what can be seen (the 10^7-surfel default layout's floor, which
+#: reaches below and beside the image: 2.7M of its nodes were drawn for 0.84M in view).
+CULL_BOUND_FACTOR = 1.25
+CULL_MARGIN_PX = 2.0
+#: Nodes finer than this level are judged by their ancestor on it (see ``nodes_in_view``).
+CULL_TEST_LEVEL = 2
+#: The disc kernel's bound along a footprint's long axis is R + 3 sigma when the footprint is
+#: round and tends to sqrt(2) R when it is a thin line (kernel_shape's b and shrink).
+DISC_BOUND_PER_COC = 1.5
+
+
+def nodes_in_view(h: Hierarchy, view: View, anchor: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """The nodes of ``index`` (e.g. a cut from ``select_nodes``) whose splats the setup stage
+    could keep. A node of level CULL_TEST_LEVEL or above is judged by its own bounding sphere
+    (``Hierarchy.subtree_bounds``, widened by KERNEL_CUTOFF_SIGMA sigmas), a finer one by its
+    ancestor's on that level (whose sphere holds its own, so the test stays conservative and
+    costs a pass over the coarse levels only). A node is dropped when that sphere lies wholly
+    beyond the near or far plane, or wholly outside one of the four image edges moved out by
+    the largest CoC bound over the sphere's depths and the prefilter's (conservatively,
+    CULL_BOUND_FACTOR and CULL_MARGIN_PX): every stage after it would cull it too, so the
+    image is unchanged."""
+    test_level = min(CULL_TEST_LEVEL, h.levels - 1)
+    first = h.level_offsets[test_level]
+    judge = index.copy()
+    for _ in range(test_level):
+        fine = judge < first
+        judge[fine] = h.parent[judge[fine]]
+    return index[~_outside_view(h, view, anchor, first)[judge - first]]
+
+
+def _outside_view(h: Hierarchy, view: View, anchor: np.ndarray, first: int) -> np.ndarray:
+    """(M - first,) whether each node from ``first`` on cannot reach the image (see
+    ``nodes_in_view``)."""
+    radius, sigma = h.subtree_bounds
+    sphere = radius[first:] + CULL_BOUND_FACTOR * KERNEL_CUTOFF_SIGMA * sigma[first:]
+    m = view.view_from_local
+    position = h.position[first:]
+    x, y, z = (position @ m[row, :3] + (m[row, 3] - anchor @ m[row, :3]) for row in range(3))
+    z = -z
+    outside = (z + sphere < view.near) | (z - sphere > view.far)
+    # The largest CoC over the sphere's depths is at one of its ends (it grows monotonically
+    # away from the focus plane on either side).
+    coc = view.coc_per_inverse_depth * np.maximum(
+        np.abs(1.0 / np.maximum(z - sphere, view.near) - view.inverse_focus),
+        np.abs(1.0 / np.maximum(z + sphere, view.near) - view.inverse_focus))
+    coc_bound = DISC_BOUND_PER_COC if view.disc_kernel else KERNEL_CUTOFF_SIGMA * view.kappa
+    margin_px = CULL_BOUND_FACTOR * (coc_bound * coc + KERNEL_CUTOFF_SIGMA
+                                     * np.sqrt(view.prefilter_variance)) + CULL_MARGIN_PX
+    for eye, half, shift in ((x, 0.5 * view.width, view.lens_shift[0]),
+                             (y, 0.5 * view.height, view.lens_shift[1])):
+        for side in (1.0, -1.0):
+            # Outside this edge: side * (x / z + shift) > (half + margin) / eta everywhere in
+            # the sphere, i.e. it lies beyond the plane side * x - t z = 0 by more than its
+            # radius.
+            t = (half + margin_px) / view.eta - side * shift
+            outside |= (side * eye - t * z) > sphere * np.sqrt(1.0 + t * t)
+    return outside
 
 
 def node_levels(h: Hierarchy, index: np.ndarray) -> np.ndarray:

@@ -113,6 +113,59 @@ def _coverage(renderer, scene):
     return np.flipud(sum(cw[..., 3] for cw in view.color_weights))
 
 
+#: Views of the receding floor for the cull tests: its own lens, pinhole, a strong blur with
+#: each kernel, a lens-sampling view off the lens centre, and cameras turned aside and down
+#: (most of the floor beside or below the image).
+CULL_VIEWS = (
+    ({}, (0.0, 0.0)),
+    ({"lens": {"aperture_radius": 0.0}}, (0.0, 0.0)),
+    ({"lens": {"aperture_radius": 0.4, "focus_distance": 1.2}}, (0.0, 0.0)),
+    ({"lens": {"aperture_radius": 0.4, "focus_distance": 1.2},
+      "render": {"kernel": "gaussian"}}, (0.0, 0.0)),
+    ({}, (0.05, -0.06)),
+    ({"camera": {"look_at": [2.5, 0.2, -1.0]}}, (0.0, 0.0)),
+    ({"camera": {"look_at": [0.0, -2.0, 1.5]}, "lens": {"aperture_radius": 0.3}}, (0.0, 0.0)),
+)
+
+
+@pytest.mark.parametrize(("change", "lens_offset"), CULL_VIEWS)
+def test_culled_nodes_are_ones_the_setup_stage_drops(floor_scene, floor_hierarchy, change,
+                                                     lens_offset):
+    """nodes_in_view is conservative: every node of every level it drops is one the setup
+    stage (NumPy twin) drops too, and so is every node below a dropped one (a parent's bound
+    holds its children's); where the camera looks aside it drops most of what is unseen."""
+    h = floor_hierarchy
+    data = {k: dict(v, **change.get(k, {})) for k, v in RECEDING_FLOOR.items() if k != "model"}
+    scene = dataclasses.replace(make_scene(data | {"model": RECEDING_FLOOR["model"]}))
+    anchor = np.zeros(3)
+    view = make_view(scene, anchor, lens_offset)
+    every = np.arange(len(h))
+    kept = np.zeros(len(h), bool)
+    kept[lod.nodes_in_view(h, view, anchor, every)] = True
+    visible = splat_setup(hierarchy_splats(h, anchor), view).visible
+    assert not np.any(visible & ~kept)
+    has_parent = h.parent >= 0
+    assert not np.any(kept[every[has_parent]] & ~kept[h.parent[has_parent]])
+    if "camera" in change:
+        assert (~kept).sum() > 0.5 * (~visible).sum()
+
+
+def test_culling_leaves_the_image_unchanged(renderer, monkeypatch):
+    """The default scene from a camera turned aside, blurred: the same image, bit for bit, with
+    and without nodes_in_view, from far fewer splats."""
+    import dofsplat.pipeline
+
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=96, height=72)
+    scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera,
+                                                                  look_at=(2.5, 0.3, 0.0)))
+    culled = renderer.render(scene)
+    drawn = renderer.stats["splats"]
+    monkeypatch.setattr(dofsplat.pipeline, "nodes_in_view", lambda h, view, anchor, index: index)
+    every = renderer.render(scene)
+    assert renderer.stats["splats"] > 1.5 * drawn
+    np.testing.assert_array_equal(culled, every)
+
+
 def test_coverage_is_level_independent_across_seams(renderer, floor_scene):
     """Sum rho over the layers stays ~1 inside the floor with and without LOD, also where the
     selected level changes (no seams: node areas add up)."""
