@@ -41,6 +41,25 @@ def test_max_coc_radius_is_the_nearest_or_farthest_point_in_view(monkeypatch):
     assert max_coc_radius_px([outside], eye_from_world, cam, lens) == 0.0
     assert max_coc_radius_px([], eye_from_world, cam, lens) == 0.0
 
+
+def test_render_stats_max_coc_follows_lens_and_pose(renderer):
+    """The renderer keeps the surfels' depth extent in view while only the lens changes; its
+    max_coc_px is the direct pass's for every lens and camera pose, and for another scene."""
+    from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
+
+    base = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=32, height=24)
+    turned = dataclasses.replace(base.camera, look_at=(1.5, 0.2, 0.0))
+    refocused = dataclasses.replace(base.lens, focus_distance=6.0)
+    cases = [base, dataclasses.replace(base, lens=refocused),
+             dataclasses.replace(base, camera=turned), dataclasses.replace(base, lens=Lens()),
+             apply_overrides(base, width=48, height=24)]
+    for scene in cases:
+        renderer.render(scene)
+        cam = scene.camera
+        direct = max_coc_radius_px((m.positions for m in scene.models), cam.view_matrix(), cam,
+                                   scene.lens)
+        assert renderer.stats["max_coc_px"] == pytest.approx(direct, rel=1e-5)
+
 @pytest.mark.parametrize("count", [1, 7, 64, 256])
 def test_lens_samples_cover_the_disc_evenly(count):
     s = lens_samples(count)

@@ -41,7 +41,7 @@ from dofsplat.pipeline import (
     unbounded_last_layer,
 )
 from dofsplat.scene import Scene
-from dofsplat.scene.camera import max_coc_radius_px
+from dofsplat.scene.camera import depth_extent_in_view, max_coc_radius_px
 from dofsplat.screen_splats import ScreenSplats
 from dofsplat.splats import SplatSet, scene_splats
 from dofsplat.view import View
@@ -83,6 +83,11 @@ class Renderer:
         self._splat_set: SplatSet | None = None
         self._geometry: SplatGeometry | None = None
         self._last_draw: DrawList | None = None
+        #: (key, (nearest, farthest)): the last stats' depth extent of the surfels in view, kept
+        #: for the same camera pose and image until another scene is uploaded (the viewer's
+        #: focus and aperture sliders change neither; the pass over 10^7 surfels took 0.9 s a
+        #: frame)
+        self._depth_extent: tuple[tuple, tuple[float, float]] | None = None
         self._level0_indices_uploaded = False  # the index buffer holds level 0 as drawn now
         self.stats: dict[str, object] = {}
 
@@ -94,7 +99,7 @@ class Renderer:
             if self._geometry is not None:
                 self._geometry.release()
             # The old splats go before the new ones are built (peak memory).
-            self._geometry = self._splat_set = self._last_draw = None
+            self._geometry = self._splat_set = self._last_draw = self._depth_extent = None
             self._splat_set = scene_splats(scene)
             self._level0_indices_uploaded = False
             self._geometry = SplatGeometry(self.ctx, self._splat_set.splats,
@@ -318,23 +323,34 @@ class Renderer:
                 bar.update()
         return (total / len(views)).astype(np.float32), layers
 
+    def _view_depth_extent(self, scene: Scene, view: View) -> tuple[float, float]:
+        """The nearest and farthest view depth of the level-0 surfels in ``view`` (of the
+        scene uploaded last), reused while the splats, the pose and the image stay."""
+        cam = scene.camera
+        key = (view.view_from_local.tobytes(), cam.width, cam.height, cam.eta, cam.near, cam.far)
+        if self._depth_extent is None or self._depth_extent[0] != key:
+            splat_set = self._splat_set
+            # Level 0 of each model: the coarser LOD nodes lie among its surfels.
+            level0_positions = (splat_set.splats["position"][r.first : r.first + r.level0_count]
+                                for r in splat_set.ranges)
+            self._depth_extent = key, depth_extent_in_view(level0_positions,
+                                                           view.view_from_local, cam)
+        return self._depth_extent[1]
+
     def render_stats(self, scene: Scene, method: str, views: list[View], frame_ms: float,
                      layers: int) -> dict[str, object]:
         """The figures ``render`` leaves in ``stats``, for ``views`` of ``scene`` (by
         ``method``) rendered in ``frame_ms`` with at most ``layers`` layers: for a caller that
         renders the views itself (``render_view``), after the last of them ("splats" counts
         the last view's draw list)."""
-        splat_set = self._splat_set
-        # Level 0 of each model: the coarser LOD nodes lie among its surfels.
-        level0_positions = (splat_set.splats["position"][r.first : r.first + r.level0_count]
-                            for r in splat_set.ranges)
         return {
             "frame_ms": frame_ms,
             "splats": len(self._last_draw.indices),
             "splats_per_level": self._last_draw.splats_per_level,
             "surfels": scene.surfel_count,
-            "max_coc_px": max_coc_radius_px(level0_positions, views[0].view_from_local,
-                                            scene.camera, scene.lens),
+            "max_coc_px": (max_coc_radius_px((), views[0].view_from_local, scene.camera,
+                                             scene.lens, self._view_depth_extent(scene, views[0]))
+                           if scene.lens.aperture_radius > 0 else 0.0),
             "layers": layers,
             "views": len(views),
             "gl_renderer": self.gl_renderer,

@@ -69,13 +69,27 @@ COC_BATCH = 1 << 20
 
 
 def max_coc_radius_px(positions: Iterable[np.ndarray], eye_from_positions: np.ndarray,
-                      camera: Camera, lens: Lens) -> float:
+                      camera: Camera, lens: Lens,
+                      depth_extent: tuple[float, float] | None = None) -> float:
     """The largest CoC radius (px) of the points in ``positions`` ((N, 3) arrays, taken to eye
     space by the 4x4 ``eye_from_positions``) that project into the camera's image between its
     near and far planes; 0 when there are none. The CoC grows monotonically away from the focus
-    plane on either side, so it is the larger of the nearest and the farthest such point's."""
+    plane on either side, so it is the larger of the nearest and the farthest such point's:
+    ``depth_extent`` (from :func:`depth_extent_in_view`, which depends on the geometry and
+    the camera but not on the lens) saves the pass over the points."""
     if lens.aperture_radius == 0.0:
         return 0.0  # a pinhole: no CoC anywhere (the pass over the points cost 7 % of a frame)
+    nearest, farthest = depth_extent or depth_extent_in_view(positions, eye_from_positions,
+                                                             camera)
+    if nearest > farthest:
+        return 0.0
+    return float(coc_radius_px(np.array([nearest, farthest]), camera, lens).max())
+
+
+def depth_extent_in_view(positions: Iterable[np.ndarray], eye_from_positions: np.ndarray,
+                         camera: Camera) -> tuple[float, float]:
+    """(nearest, farthest) view depth of the points that project into the camera's image
+    between its near and far planes; (inf, -inf) when there are none."""
     m = eye_from_positions
     half_tan = 0.5 * np.array([camera.width, camera.height]) / camera.eta  # |x / z| in the image
     nearest, farthest = math.inf, -math.inf
@@ -88,6 +102,4 @@ def max_coc_radius_px(positions: Iterable[np.ndarray], eye_from_positions: np.nd
             if in_view.any():
                 nearest = min(nearest, float(z[in_view].min()))
                 farthest = max(farthest, float(z[in_view].max()))
-    if nearest > farthest:
-        return 0.0
-    return float(coc_radius_px(np.array([nearest, farthest]), camera, lens).max())
+    return nearest, farthest
