@@ -78,10 +78,10 @@ class Hierarchy:
 
     @functools.cached_property
     def subtree_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(M,) per node, for ``nodes_in_view``: the largest distance from its centre of a node
-        centre below it (scene units), and the largest long-axis sigma of it and the nodes
-        below it. Built bottom up (a parent's bounds contain its children's), once per
-        hierarchy."""
+        """(M,) per node, for the cull of ``select_nodes``: the largest distance from its
+        centre of a node centre below it (scene units), and the largest long-axis sigma of it
+        and the nodes below it. Built bottom up (a parent's bounds contain its children's),
+        once per hierarchy."""
         radius = np.zeros(len(self))
         sigma = np.sqrt(self.long_axis_variance)
         for level in range(self.levels - 1):
@@ -231,12 +231,21 @@ def _node_deviation(children: dict, node: dict, parent: np.ndarray, groups: int)
 
 
 # --- per-frame selection ---------------------------------------------------------------------
-def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float) -> np.ndarray:
+def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, *,
+                 cull: bool = True) -> np.ndarray:
     """Indices (into the hierarchy) of the top-down cut: per node, it is acceptable when its
     projected LOD blur (eta/z)^2 * lod_variance is at most lod_bias * (sigma_dof^2 +
     prefilter), or its projected footprint (eta/z) * (long axis sigma) at most
     ``view.lod_footprint_px``; a node is selected when acceptable and no ancestor is. Level 0
-    is always acceptable, so every surfel is covered by exactly one selected node."""
+    is always acceptable, so every surfel is covered by exactly one selected node.
+
+    ``cull``: less the nodes whose subtree cannot reach the image. A node of level
+    CULL_TEST_LEVEL or above whose bound lies outside the view (``_outside_view``) counts as
+    acceptable, so that it covers its subtree, and is not selected; a finer node is judged by
+    its ancestor on that level, whose bound holds its own (conservative, and the test costs a
+    pass over the coarse levels only: on every selected node it cost 0.07 s a frame at 10^7
+    surfels). Every stage after the cut would cull those nodes too, so the image is unchanged
+    and the setup pass sets up only what can be seen."""
     m = view.view_from_local
     coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
@@ -250,6 +259,11 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float) 
                              <= view.lod_footprint_px ** 2)) & (
         z > view.near
     )
+    outside = np.zeros(len(h), bool)
+    if cull:
+        first = h.level_offsets[min(CULL_TEST_LEVEL, h.levels - 1)]
+        outside[first:] = _outside_view(h, view, anchor, first)
+        acceptable |= outside
     covered = np.zeros(len(h), bool)  # this node or an ancestor is acceptable
     selected = np.zeros(len(h), bool)
     for level in range(h.levels - 1, 0, -1):
@@ -260,46 +274,30 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float) 
         covered[lo:hi] = above | acceptable[lo:hi]
     n0 = h.level_offsets[1]  # level 0: every surfel without a selected ancestor
     selected[:n0] = ~covered[h.parent[:n0]] if h.levels > 1 else True
-    return np.flatnonzero(selected)
+    return np.flatnonzero(selected & ~outside)
 
 
-#: ``nodes_in_view`` keeps a node unless its subtree lies outside the image by more than this
-#: factor times the largest screen bound any node of it can have, plus CULL_MARGIN_PX: the
-#: setup stage would cull each of them anyway (its bound is at most DISC_BOUND_PER_COC R +
-#: 3 sigma for the disc, 3 kappa R + 3 sigma for the Gaussian), so the image is the same and
-#: the setup pass sets up only what can be seen (the 10^7-surfel default layout's floor, which
-#: reaches below and beside the image: 2.7M of its nodes were drawn for 0.84M in view).
+#: ``select_nodes`` culls a node whose subtree lies outside the image by more than this factor
+#: times the largest screen bound any node of it can have, plus CULL_MARGIN_PX: the setup stage
+#: would cull each of them anyway (its bound is at most DISC_BOUND_PER_COC R + 3 sigma for the
+#: disc, 3 kappa R + 3 sigma for the Gaussian), so the image is the same and the setup pass
+#: sets up only what can be seen (the 10^7-surfel default layout's floor, which reaches below
+#: and beside the image: 2.7M of its nodes were drawn for 0.84M in view).
 CULL_BOUND_FACTOR = 1.25
 CULL_MARGIN_PX = 2.0
-#: Nodes finer than this level are judged by their ancestor on it (see ``nodes_in_view``).
+#: Nodes finer than this level are judged by their ancestor on it (see ``select_nodes``).
 CULL_TEST_LEVEL = 2
 #: The disc kernel's bound along a footprint's long axis is R + 3 sigma when the footprint is
 #: round and tends to sqrt(2) R when it is a thin line (kernel_shape's b and shrink).
 DISC_BOUND_PER_COC = 1.5
 
 
-def nodes_in_view(h: Hierarchy, view: View, anchor: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """The nodes of ``index`` (e.g. a cut from ``select_nodes``) whose splats the setup stage
-    could keep. A node of level CULL_TEST_LEVEL or above is judged by its own bounding sphere
-    (``Hierarchy.subtree_bounds``, widened by KERNEL_CUTOFF_SIGMA sigmas), a finer one by its
-    ancestor's on that level (whose sphere holds its own, so the test stays conservative and
-    costs a pass over the coarse levels only). A node is dropped when that sphere lies wholly
-    beyond the near or far plane, or wholly outside one of the four image edges moved out by
-    the largest CoC bound over the sphere's depths and the prefilter's (conservatively,
-    CULL_BOUND_FACTOR and CULL_MARGIN_PX): every stage after it would cull it too, so the
-    image is unchanged."""
-    test_level = min(CULL_TEST_LEVEL, h.levels - 1)
-    first = h.level_offsets[test_level]
-    judge = index.copy()
-    for _ in range(test_level):
-        fine = judge < first
-        judge[fine] = h.parent[judge[fine]]
-    return index[~_outside_view(h, view, anchor, first)[judge - first]]
-
-
 def _outside_view(h: Hierarchy, view: View, anchor: np.ndarray, first: int) -> np.ndarray:
-    """(M - first,) whether each node from ``first`` on cannot reach the image (see
-    ``nodes_in_view``)."""
+    """(M - first,) whether each node from ``first`` on cannot reach the image: its bounding
+    sphere (``Hierarchy.subtree_bounds``, widened by CULL_BOUND_FACTOR * KERNEL_CUTOFF_SIGMA of
+    its largest sigma) lies wholly beyond the near or far plane, or wholly outside one of the
+    four image edges moved out by the largest CoC bound over the sphere's depths and the
+    prefilter's (times CULL_BOUND_FACTOR, plus CULL_MARGIN_PX)."""
     radius, sigma = h.subtree_bounds
     sphere = radius[first:] + CULL_BOUND_FACTOR * KERNEL_CUTOFF_SIGMA * sigma[first:]
     m = view.view_from_local

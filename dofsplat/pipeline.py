@@ -12,7 +12,7 @@ from dofsplat.constants import (
     OPAQUE_BLURRED_LAYERS,
     PINHOLE_LAYERS,
 )
-from dofsplat.lod import node_levels, nodes_in_view, select_nodes
+from dofsplat.lod import node_levels, select_nodes
 from dofsplat.scene import Model, Scene
 from dofsplat.splats import SplatSet
 from dofsplat.view import View, lens_samples, make_view
@@ -79,15 +79,14 @@ class DrawList:
 
 def draw_list(splat_set: SplatSet, view: View) -> DrawList:
     """Level 0 of every model, or (where the view asks for LOD and the model has a hierarchy)
-    the top-down cut chosen by ``dofsplat.lod.select_nodes`` less the nodes that cannot reach
-    the image (``dofsplat.lod.nodes_in_view``)."""
+    the top-down cut chosen by ``dofsplat.lod.select_nodes``, less the nodes that cannot reach
+    the image."""
     parts, ranges, first = [], [], 0
     per_level = np.zeros(0, np.int64)
     for r in splat_set.ranges:
         h = r.hierarchy
         if h is not None and view.lod_bias is not None:
-            local = nodes_in_view(h, view, splat_set.anchor,
-                                  select_nodes(h, view, splat_set.anchor, view.lod_bias))
+            local = select_nodes(h, view, splat_set.anchor, view.lod_bias)
             counts = np.bincount(node_levels(h, local), minlength=h.levels)
         else:
             local = np.arange(r.level0_count)

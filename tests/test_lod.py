@@ -60,7 +60,7 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     anchor = np.zeros(3)
     frame = make_view(floor_scene, anchor)
     bias = frame.lod_bias
-    chosen = lod.select_nodes(h, frame, anchor, bias)
+    chosen = lod.select_nodes(h, frame, anchor, bias, cull=False)
     levels = lod.node_levels(h, chosen)
     assert levels.max() >= 2  # the blurred far floor is drawn coarse
     m = frame.view_from_local
@@ -131,28 +131,34 @@ CULL_VIEWS = (
 @pytest.mark.parametrize(("change", "lens_offset"), CULL_VIEWS)
 def test_culled_nodes_are_ones_the_setup_stage_drops(floor_scene, floor_hierarchy, change,
                                                      lens_offset):
-    """nodes_in_view is conservative: every node of every level it drops is one the setup
-    stage (NumPy twin) drops too, and so is every node below a dropped one (a parent's bound
-    holds its children's); where the camera looks aside it drops most of what is unseen."""
+    """The cull is conservative: every node of every level whose bound it finds outside the
+    view is one the setup stage (NumPy twin) drops too, and so is every node below it (a
+    parent's bound holds its children's); the culled cut is the cut less nodes the setup
+    stage drops. Where the camera looks aside it drops most of what is unseen."""
     h = floor_hierarchy
     data = {k: dict(v, **change.get(k, {})) for k, v in RECEDING_FLOOR.items() if k != "model"}
-    scene = dataclasses.replace(make_scene(data | {"model": RECEDING_FLOOR["model"]}))
+    scene = make_scene(data | {"model": RECEDING_FLOOR["model"]})
     anchor = np.zeros(3)
     view = make_view(scene, anchor, lens_offset)
-    every = np.arange(len(h))
-    kept = np.zeros(len(h), bool)
-    kept[lod.nodes_in_view(h, view, anchor, every)] = True
+    outside = lod._outside_view(h, view, anchor, 0)
     visible = splat_setup(hierarchy_splats(h, anchor), view).visible
-    assert not np.any(visible & ~kept)
+    assert not np.any(visible & outside)
     has_parent = h.parent >= 0
-    assert not np.any(kept[every[has_parent]] & ~kept[h.parent[has_parent]])
+    assert not np.any(outside[h.parent[has_parent]] & ~outside[has_parent])
+    bias = view.lod_bias or 0.25  # a lens-sample view draws level 0; cut it as the centre's
+    full = lod.select_nodes(h, view, anchor, bias, cull=False)
+    culled = lod.select_nodes(h, view, anchor, bias)
+    dropped = np.setdiff1d(full, culled)
+    assert np.all(np.isin(culled, full)) and not visible[dropped].any()
     if "camera" in change:
-        assert (~kept).sum() > 0.5 * (~visible).sum()
+        assert len(dropped) > 0.5 * (~visible[full]).sum()
 
 
 def test_culling_leaves_the_image_unchanged(renderer, monkeypatch):
     """The default scene from a camera turned aside, blurred: the same image, bit for bit, with
-    and without nodes_in_view, from far fewer splats."""
+    and without the cull, from far fewer splats."""
+    import functools
+
     import dofsplat.pipeline
 
     scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=96, height=72)
@@ -160,7 +166,8 @@ def test_culling_leaves_the_image_unchanged(renderer, monkeypatch):
                                                                   look_at=(2.5, 0.3, 0.0)))
     culled = renderer.render(scene)
     drawn = renderer.stats["splats"]
-    monkeypatch.setattr(dofsplat.pipeline, "nodes_in_view", lambda h, view, anchor, index: index)
+    monkeypatch.setattr(dofsplat.pipeline, "select_nodes",
+                        functools.partial(lod.select_nodes, cull=False))
     every = renderer.render(scene)
     assert renderer.stats["splats"] > 1.5 * drawn
     np.testing.assert_array_equal(culled, every)
