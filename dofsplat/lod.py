@@ -243,9 +243,9 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     CULL_TEST_LEVEL or above whose bound lies outside the view (``_outside_view``) counts as
     acceptable, so that it covers its subtree, and is not selected; a finer node is judged by
     its ancestor on that level, whose bound holds its own (conservative, and the test costs a
-    pass over the coarse levels only: on every selected node it cost 0.07 s a frame at 10^7
-    surfels). Every stage after the cut would cull those nodes too, so the image is unchanged
-    and the setup pass sets up only what can be seen."""
+    pass over the coarse levels only: on every selected node it cost 0.07 s a frame on the
+    floor of the 10^7-surfel layout). Every stage after the cut would cull those nodes too,
+    so the image is unchanged and the setup pass sets up only what can be seen."""
     m = view.view_from_local
     coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))

@@ -323,6 +323,14 @@ class Renderer:
                 bar.update()
         return (total / len(views)).astype(np.float32), layers
 
+    def _max_coc_px(self, scene: Scene, view: View) -> float:
+        """The largest CoC radius (px) of the level-0 surfels in ``view``; a pinhole's is 0
+        without a look at them."""
+        if scene.lens.aperture_radius == 0.0:
+            return 0.0
+        return max_coc_radius_px((), view.view_from_local, scene.camera, scene.lens,
+                                 self._view_depth_extent(scene, view))
+
     def _view_depth_extent(self, scene: Scene, view: View) -> tuple[float, float]:
         """The nearest and farthest view depth of the level-0 surfels in ``view`` (of the
         scene uploaded last), reused while the splats, the pose and the image stay."""
@@ -348,9 +356,7 @@ class Renderer:
             "splats": len(self._last_draw.indices),
             "splats_per_level": self._last_draw.splats_per_level,
             "surfels": scene.surfel_count,
-            "max_coc_px": (max_coc_radius_px((), views[0].view_from_local, scene.camera,
-                                             scene.lens, self._view_depth_extent(scene, views[0]))
-                           if scene.lens.aperture_radius > 0 else 0.0),
+            "max_coc_px": self._max_coc_px(scene, views[0]),
             "layers": layers,
             "views": len(views),
             "gl_renderer": self.gl_renderer,
