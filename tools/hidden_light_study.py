@@ -19,11 +19,11 @@ the coverage and depth, sampled at ``--taps`` points of the disc, nearest pixel)
 
     python tools/hidden_light_study.py [--size 80x60] [--coc 8 16 32 64] [--taps 32]
 
-Measured (llvmpipe accum, default scene, 80x60): 8 / 16 / 32 / 64 px: 36.53 -> 37.00,
-32.57 -> 34.00, 30.91 -> 32.42, 32.99 -> 32.95 dB; the rule on every hidden splat instead
-(also in focus or across the focus): 29.48 dB at 32 px. Not built into the renderer: it needs
-a pinhole coverage pass per blurred view before the setup stage (see the closing note of the
-stop that wrote this tool).
+Measured (llvmpipe accum, default scene, LOD on as in ``bench lod``), 8 / 16 / 32 / 64 px:
+160x120 (``bench lod``'s size) 39.38 -> 38.74, 36.32 -> 36.84, 32.62 -> 34.03, 30.87 -> 32.27 dB;
+80x60 36.53 -> 37.00, 32.57 -> 34.00, 30.91 -> 32.42, 32.99 -> 32.95 dB. The rule on every
+hidden splat instead (also in focus or across the focus): 29.48 dB at 32 px, 80x60. Not built
+into the renderer: it needs a pinhole coverage pass per blurred view before the setup stage.
 """
 
 import argparse
