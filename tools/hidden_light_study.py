@@ -42,8 +42,8 @@ from dofsplat.screen_splats import ScreenSplats
 from dofsplat.splats import SplatSet
 from dofsplat.view import View
 
-#: A splat is hidden when the pinhole view's first surface at its centre is nearer than this
-#: fraction of its own depth (and lies there in front of it for the disc's taps likewise).
+#: A splat is hidden when the pinhole view's first surface at its centre is nearer than its
+#: own depth by more than this fraction of it (and the taps count what is nearer by as much).
 HIDDEN_DEPTH_FRACTION = 0.05
 
 
