@@ -191,6 +191,41 @@ LAYER_MERGE_RANGES = 0.5
 #: instead of 0.25 lost 0.5-1.5 dB.
 MERGE_COVERAGE_SLACK = 0.25
 
+# --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -
+#: A blurred opaque view weights each splat that its pinhole view hides behind a nearer surface
+#: on the same side of the focus plane, blurred less than it (the default scene's floor behind
+#: its box), by how much of the lens sees it: 1 - the mean pinhole coverage of what lies nearer,
+#: over a disc of radius |rho_front - rho_splat| (signed CoC radii, px) around its centre. The
+#: rays that would carry that light past the nearer surface's blurred fringe are the ones the
+#: nearer surface stops; without the weight the layers composite it under the fringe.
+#: A splat is hidden where the pinhole front surface at its centre is nearer than its own depth
+#: by more than this fraction of it (and the taps count what is nearer by as much).
+HIDDEN_DEPTH_FRACTION = 0.05
+#: Samples of that disc per hidden splat (a Fibonacci spiral, nearest pixel); 64 measured the
+#: same. On every hidden splat instead (in focus or across the focus too): 29.48 dB at 32 px
+#: (the default scene at 80x60 against accum 256; 30.91 without the weight, 32.42 with it).
+LENS_VISIBILITY_TAPS = 32
+#: The weight's share of the blocked light grows from 0 to 1 as that disc's radius grows to
+#: this many px. Within a few px of the nearer surface's edge the hidden light falls under its
+#: blurred fringe, whose coverage the layers' "over" already takes from it: the full weight
+#: there counts that twice. Default scene, 160x120, against accum 256, CoC 2 / 4 / 8 / 16 / 32 /
+#: 64 px: without the weight 47.32 / 43.14 / 39.38 / 36.32 / 32.62 / 30.87 dB; full weight
+#: 43.54 / 41.40 / 38.77 / 36.80 / 33.84 / 32.08; this ramp over 2 / 4 / 8 px 47.04 / 47.28 /
+#: 47.32 at 2 px, 33.87 / 33.89 / 33.85 at 32 px.
+LENS_VISIBILITY_RAMP_PX = 4.0
+#: The pinhole front layer is drawn from its own LOD cut, of the pinhole view with nodes down
+#: to this footprint (sigma, px; DEFAULT_LOD_FOOTPRINT_PX). The blurred view's cut, whose
+#: nodes are as wide as its blur allows (~8 px sigma at 32 px), smears the nearer surface's
+#: edge: 33.89 / 32.09 dB at 32 / 64 px, where this cut (1186 nodes of the default scene at
+#: 160x120) scores 34.03 / 32.24 and the full pinhole cut (92314) 34.04 / 32.27.
+LENS_VISIBILITY_FOOTPRINT_PX = 4.0
+#: The golden angle (radians) between consecutive taps of the spiral.
+GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+#: Texture units of the pinhole front layer's (sum rho c, sum rho) and depth sums in the
+#: accumulation pass that applies the weight (past the alpha slabs').
+LENS_VISIBILITY_COVERAGE_UNIT = 13
+LENS_VISIBILITY_DEPTH_UNIT = 14
+
 # --- Alpha compositing (render.compositing = "alpha": captures) -------------------------
 #: Largest opacity of one fragment (3D Gaussian Splatting's cap): the front-to-back product of
 #: (1 - alpha) never reaches 0, as in the captures' own rasteriser.
@@ -293,6 +328,10 @@ GLSL_DEFINES: dict[str, float | int] = {
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,
     "MAX_LIGHTS": MAX_LIGHTS,
+    "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
+    "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,
+    "LENS_VISIBILITY_RAMP_PX": LENS_VISIBILITY_RAMP_PX,
+    "GOLDEN_ANGLE": GOLDEN_ANGLE,
     "ALPHA_MAX": ALPHA_MAX,
     "SH_TABLE_WIDTH": SH_TABLE_WIDTH,
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,

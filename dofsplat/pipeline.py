@@ -1,7 +1,7 @@
 """Decisions shared by the GL renderer and the NumPy reference: which views a method renders and
 how many surface layers a view needs ("compute only what the scene requires")."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -9,6 +9,7 @@ from dofsplat.constants import (
     ALPHA_SHARP_FOOTPRINTS,
     ALPHA_SLAB_COCS,
     DEFAULT_LAYER_CAP,
+    LENS_VISIBILITY_FOOTPRINT_PX,
     OPAQUE_BLURRED_LAYERS,
     PINHOLE_LAYERS,
 )
@@ -48,6 +49,27 @@ def unbounded_last_layer(scene: Scene) -> bool:
     so bounding it would cost a visibility pass for the same image (constants: PINHOLE_LAYERS,
     OPAQUE_BLURRED_LAYERS)."""
     return scene.render.layers is None and scene_is_opaque(scene)
+
+
+def uses_lens_visibility(scene: Scene, blurred: bool) -> bool:
+    """Whether a view of ``scene`` (``blurred``: ``View.blurred``) weights its hidden splats
+    by their visibility from the lens (``render.lens_visibility``;
+    dofsplat.reference.lens_visibility): a blurred view (method "splat") of an opaque scene,
+    which is one of surfels (a transparent surface in front passes light its coverage alone
+    does not tell; captures composite by alpha)."""
+    return scene.render.lens_visibility and blurred and scene_is_opaque(scene)
+
+
+def pinhole_of(view: View) -> View:
+    """The view without its CoC blur: the same camera, lens centre and draw list."""
+    return replace(view, coc_per_inverse_depth=0.0)
+
+
+def pinhole_front_view(view: View) -> View:
+    """The view whose first layer a blurred view's lens-visibility weight samples: its pinhole
+    view, drawn (with LOD) down to LENS_VISIBILITY_FOOTPRINT_PX."""
+    return replace(pinhole_of(view),
+                   lod_footprint_px=max(view.lod_footprint_px, LENS_VISIBILITY_FOOTPRINT_PX))
 
 
 def method_views(scene: Scene, anchor: np.ndarray, method: str, samples: int) -> list[View]:

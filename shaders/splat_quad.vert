@@ -8,6 +8,10 @@
 // pinhole 0.98x / 1.03x, blurred 1.02x / 1.05x the per-pass setup's speed; one interleaved
 // run of the three, docs/design-notes.md).
 #include "common.glsl"
+#ifdef LENS_VISIBILITY
+// The accumulation passes of a blurred opaque view weight each splat's kernel by it.
+#include "lens_visibility.glsl"
+#endif
 
 // Whether the pass tests its quads against the peel mask (depth test LESS: passes where the
 // quad's depth lies below the mask's); if so, a quad over none of whose mask tiles
@@ -56,7 +60,11 @@ void main() {
     vs_drawn = may_pass_mask(in_center_px - in_half_extent_px, in_center_px + in_half_extent_px)
         ? 1.0 : 0.0;
     vs_half_extent_px = in_half_extent_px;
-    vs_splat = SplatFragmentInputs(in_center_px, in_conic, in_amplitude, in_color, in_opacity,
+    float amplitude = in_amplitude;
+#ifdef LENS_VISIBILITY
+    amplitude *= lens_visibility(in_center_px, in_view_depth);
+#endif
+    vs_splat = SplatFragmentInputs(in_center_px, in_conic, amplitude, in_color, in_opacity,
                                    in_view_depth, in_depth_range, in_fringe_depth_range,
                                    in_merge_range,
                                    in_eye_position, in_eye_axis_u, in_eye_axis_v,

@@ -1,7 +1,6 @@
 """The alpha-compositing pass of Gaussian-splat captures (``[render] compositing = "alpha"``).
 Its NumPy twin is ``dofsplat.reference.alpha.alpha_composite_pass``."""
 
-import dataclasses
 from dataclasses import dataclass
 
 import moderngl
@@ -14,7 +13,7 @@ from dofsplat.constants import (
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.passes import QUAD_STAGES, SetupPass, SetupSpan, view_uniforms
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.pipeline import AlphaSlabs
+from dofsplat.pipeline import AlphaSlabs, pinhole_of
 from dofsplat.screen_splats import DEFAULT_MATERIAL
 from dofsplat.view import View
 
@@ -130,7 +129,7 @@ class AlphaPass:
                         "previous_coverage": ALPHA_PREVIOUS_COVERAGE_UNIT}
         # A slab's pinhole pass: the same splats set up without CoC blur (peak opacity, sharp
         # kernel).
-        pinhole = dataclasses.replace(view, coc_per_inverse_depth=0.0)
+        pinhole = pinhole_of(view)
         segments = [(0, count, False)] if slabs is None else slabs.segments(count)
         turn, after_slab = 0, False  # the colour sums this slab takes; the segment before it
         for first, n, summed in segments:

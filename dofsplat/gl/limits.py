@@ -4,9 +4,9 @@ render targets and read-backs take against what the machine has free, checked be
 
 The estimate counts what the renderer allocates per pixel (``dofsplat.gl.passes``: each layer's
 R32F bound, (sum rho c, sum rho) target and RGBA32F depth/opacity target, and the peel mask's
-targets the layers share; the RGBA32F resolve target; the postfilter's CoC and image targets)
-plus the host's read-back of the image. On
-llvmpipe all of it is host memory; on a GPU the targets are in its own memory, of which core GL
+targets the layers share; a blurred view's pinhole front layer; the RGBA32F resolve target;
+the postfilter's CoC and image targets) plus the host's read-back of the image. On llvmpipe
+all of it is host memory; on a GPU the targets are in its own memory, of which core GL
 tells nothing, so there the check is a conservative one.
 """
 
@@ -17,7 +17,7 @@ import moderngl
 
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.passes import COLOR_WEIGHT_DTYPES
-from dofsplat.pipeline import layer_budget
+from dofsplat.pipeline import layer_budget, uses_lens_visibility
 from dofsplat.scene import Scene
 
 #: Bytes per pixel of a layer's targets, less the (sum rho c, sum rho) one: R32F + RGBA32F.
@@ -52,12 +52,17 @@ def layer_bytes(precision: str) -> int:
 
 
 def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
-                       method: str, alpha_compositing: bool = False) -> int:
+                       method: str, alpha_compositing: bool = False,
+                       pinhole_front: bool = False) -> int:
     """Memory a frame of ``width`` x ``height`` with ``layers`` layers takes (estimated); an
     alpha-composited one (captures) peels no layers but holds the alpha pass's targets (and
-    under "splat", which may be blurred, its slabs' scratch targets)."""
+    under "splat", which may be blurred, its slabs' scratch targets). ``pinhole_front``: also
+    the lens-visibility weight's pinhole front layer, a layer's and a peel mask's targets of
+    its own (dofsplat.gl.lens_visibility)."""
     views = (ALPHA_TARGET_BYTES if alpha_compositing
              else layers * layer_bytes(precision) + PEEL_MASK_BYTES)
+    if pinhole_front:
+        views += layer_bytes(precision) + PEEL_MASK_BYTES
     if alpha_compositing and method == "splat":
         views += ALPHA_SLAB_BYTES
     per_pixel = views + RESOLVE_BYTES + HOST_BYTES
@@ -68,11 +73,15 @@ def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
     return width * height * per_pixel
 
 
+def blurred_views(scene: Scene, method: str) -> bool:
+    """Whether ``method`` renders a view of ``scene`` with CoC blur, before any view is built:
+    only method "splat" does (accum's lens views and the postfilter's are pinhole views)."""
+    return method == "splat" and scene.lens.aperture_radius > 0.0
+
+
 def layers_at_most(scene: Scene, method: str) -> int:
-    """The most layers a view of ``scene`` peels, before any view is built: only method
-    "splat" renders a view with CoC blur (accum's lens views and the postfilter's are pinhole
-    views)."""
-    return layer_budget(scene, blurred=method == "splat" and scene.lens.aperture_radius > 0.0)
+    """The most layers a view of ``scene`` peels."""
+    return layer_budget(scene, blurred=blurred_views(scene, method))
 
 
 def available_memory_bytes() -> int | None:
@@ -125,8 +134,9 @@ def check_frame_fits(ctx: moderngl.Context, scene: Scene, method: str,
     width, height = scene.camera.width, scene.camera.height
     alpha = scene.compositing() == "alpha"
     layers = 0 if alpha else layers_at_most(scene, method)
+    pinhole_front = not alpha and uses_lens_visibility(scene, blurred_views(scene, method))
     needed = frame_memory_bytes(width, height, layers, scene.render.accumulation_precision,
-                                method, alpha) - resident_bytes
+                                method, alpha, pinhole_front) - resident_bytes
     reason = size_limit_error(width, height, ctx.info) or memory_error(
         needed, available_memory_bytes())
     if reason is not None:

@@ -12,6 +12,8 @@ import numpy as np
 from dofsplat.constants import (
     DISC_PROFILE_UNIT,
     EMPTY_DEPTH,
+    LENS_VISIBILITY_COVERAGE_UNIT,
+    LENS_VISIBILITY_DEPTH_UNIT,
     MASK_TILE_PX,
     MASK_TILES_UNIT,
     MAX_LAYERS,
@@ -282,12 +284,15 @@ class LayerPasses:
         self.mask_vao = ctx.vertex_array(self.mask_program, [])
         self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
 
-    def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0) -> moderngl.Program:
-        key = (fragment, peel, layers_per_pass)
+    def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0,
+                 lens_visibility: bool = False) -> moderngl.Program:
+        key = (fragment, peel, layers_per_pass, lens_visibility)
         if key not in self.programs:
             defines = {"PEEL": 1} if peel else {}
             if layers_per_pass:
                 defines["LAYERS_PER_PASS"] = layers_per_pass
+            if lens_visibility:
+                defines["LENS_VISIBILITY"] = 1
             self.programs[key] = load_program(
                 self.ctx, fragment=fragment, defines=defines, **QUAD_STAGES)
         return self.programs[key]
@@ -351,10 +356,12 @@ class LayerPasses:
         target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
 
     def accumulation(self, targets: LayerTargets, first: int, count: int, setup: SetupPass,
-                     frame_values: dict) -> None:
-        """Accumulate layers first .. first + count - 1 (bounded already) in one draw."""
+                     frame_values: dict, pinhole_front: LayerTarget | None = None) -> None:
+        """Accumulate layers first .. first + count - 1 (bounded already) in one draw; with
+        ``pinhole_front`` (LensVisibilityPass.pinhole_front_layer), each kernel weighted by
+        its splat's lens visibility (lens_visibility.glsl)."""
         ctx = self.ctx
-        program = self._program("accumulate.frag", first > 0, count)
+        program = self._program("accumulate.frag", first > 0, count, pinhole_front is not None)
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
@@ -367,9 +374,14 @@ class LayerPasses:
         if first > 0:
             targets[first - 1].depth.use(location=count)
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
+        if pinhole_front is not None:
+            pinhole_front.color_weight.use(location=LENS_VISIBILITY_COVERAGE_UNIT)
+            pinhole_front.depth_opacity_range.use(location=LENS_VISIBILITY_DEPTH_UNIT)
         set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32),
                                "previous_layer_depth": count,
-                               "disc_profile_table": DISC_PROFILE_UNIT})
+                               "disc_profile_table": DISC_PROFILE_UNIT,
+                               "front_color_weight": LENS_VISIBILITY_COVERAGE_UNIT,
+                               "front_depth_opacity_range": LENS_VISIBILITY_DEPTH_UNIT})
         setup.draw_quads(program, frame_values)
         ctx.disable(moderngl.BLEND)
 

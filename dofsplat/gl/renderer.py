@@ -1,7 +1,9 @@
 """The GPU renderer: a reusable context with the scene's splats resident on it.
 
-Per view: (for each layer: visibility -> accumulation) -> resolve, or in alpha compositing
-(captures) the draw list sorted by depth on the CPU -> one alpha pass. Methods: "splat" renders
+Per view: (a blurred view: its pinhole front layer, which weights hidden splats by their
+visibility from the lens) -> (for each layer: visibility -> accumulation) -> resolve, or in
+alpha compositing (captures) the draw list sorted by depth on the CPU -> one alpha pass.
+Methods: "splat" renders
 the centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sample views (the
 ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
 """
@@ -19,6 +21,7 @@ from dofsplat.errors import DofsplatError
 from dofsplat.gl.alpha import AlphaPass, AlphaTarget
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
 from dofsplat.gl.geometry import SplatGeometry
+from dofsplat.gl.lens_visibility import LensVisibilityPass
 from dofsplat.gl.limits import PEEL_MASK_BYTES, RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
     LayerPasses,
@@ -38,7 +41,9 @@ from dofsplat.pipeline import (
     draw_list,
     layer_budget,
     method_views,
+    pinhole_front_view,
     unbounded_last_layer,
+    uses_lens_visibility,
 )
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import depth_extent_in_view, max_coc_radius_px
@@ -77,6 +82,7 @@ class Renderer:
         self._alpha_pass: AlphaPass | None = None  # made for the first capture (alpha) view
         self._sort_ms = 0.0  # the alpha views' depth sorts of the frame rendered last
         self.setup_pass = SetupPass(self.ctx)
+        self.lens_visibility_pass = LensVisibilityPass(self.ctx, self.layer_passes)
         self._postfilter_pass: PostfilterPass | None = None
         self._targets: LayerTargets | None = None
         self._scene_key: tuple | None = None
@@ -148,6 +154,9 @@ class Renderer:
                 keep.image = read_texture(target.image)
             return target.image, layers
         splat_set = self._upload(scene)
+        pinhole_front = None
+        if uses_lens_visibility(scene, view.blurred):
+            pinhole_front = self._pinhole_front_layer(scene, splat_set, view)
         # Level 0 is the same list in every view without LOD (all lens samples of "accum"):
         # upload it once per splat set rather than once per view.
         if view.lod_bias is not None or not self._level0_indices_uploaded:
@@ -175,7 +184,8 @@ class Renderer:
             used.append(target)
         for first in range(0, len(used), LAYERS_PER_PASS):  # ... then accumulate them
             count = min(LAYERS_PER_PASS, len(used) - first)
-            self.layer_passes.accumulation(targets, first, count, self.setup_pass, values)
+            self.layer_passes.accumulation(targets, first, count, self.setup_pass, values,
+                                           pinhole_front)
         image = self.resolve_pass.run(used, size, scene.render.background, budget == 1)
         if keep is not None:
             keep.layer_depths = [read_texture(t.depth) for t in used]
@@ -186,6 +196,17 @@ class Renderer:
                 keep.peel_mask_tiles = read_texture(targets.mask_tiles)
             keep.image = read_texture(image)
         return image, len(used)
+
+    def _pinhole_front_layer(self, scene: Scene, splat_set: SplatSet,
+                             view: View) -> LayerTarget:
+        """The pinhole front layer of a blurred view's lens-visibility weight, drawn from its
+        own draw list (dofsplat.pipeline.pinhole_front_view), which takes the index buffer."""
+        front = pinhole_front_view(view)
+        draw = draw_list(splat_set, front)
+        self._geometry.set_indices(draw.indices)
+        self._level0_indices_uploaded = False
+        return self.lens_visibility_pass.pinhole_front_layer(
+            self._geometry, front, model_spans(draw.ranges), scene.render.accumulation_precision)
 
     @on_own_context
     def render_view(self, scene: Scene, view: View) -> tuple[np.ndarray, int]:
@@ -288,6 +309,9 @@ class Renderer:
         targets = self._targets
         same = targets is not None and (targets.size, targets.precision) == (size, precision)
         layers = len(targets.layers) * layer_bytes(precision) + PEEL_MASK_BYTES if same else 0
+        front = self.lens_visibility_pass.targets
+        if front is not None and (front.size, front.precision) == (size, precision):
+            layers += layer_bytes(precision) + PEEL_MASK_BYTES
         image = RESOLVE_BYTES if self.resolve_pass.has_target(size) else 0
         return size[0] * size[1] * (layers + image)
 
@@ -373,6 +397,7 @@ class Renderer:
             if obj is not None:
                 obj.release()
         self.setup_pass.release()
+        self.lens_visibility_pass.release()
         if self._alpha_pass is not None:
             self._alpha_pass.release()
         self._geometry = self._targets = None

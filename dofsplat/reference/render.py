@@ -12,9 +12,13 @@ from dofsplat.pipeline import (
     draw_list,
     layer_budget,
     method_views,
+    pinhole_front_view,
+    pinhole_of,
     unbounded_last_layer,
+    uses_lens_visibility,
 )
 from dofsplat.reference.alpha import alpha_composite_pass
+from dofsplat.reference.lens_visibility import lens_visibility_pass, pinhole_front_layer
 from dofsplat.reference.passes import (
     accumulation_pass,
     rasterize,
@@ -40,6 +44,10 @@ class ReferenceView:
     image: np.ndarray | None = None  # (H, W, 4), GL orientation
     #: alpha compositing: the depth target (sum T alpha z, 0, 0, A), GL orientation
     alpha_depth: np.ndarray | None = None
+    #: With the lens-visibility weight (dofsplat.pipeline.uses_lens_visibility): the pinhole
+    #: front layer's coverage and depth, and the weight of each row of ``screen``
+    pinhole_front: tuple[np.ndarray, np.ndarray] | None = None
+    lens_visibility: np.ndarray | None = None
 
 
 def screen_splats(splat_set: SplatSet, view: View) -> ScreenSplats:
@@ -79,7 +87,7 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
         if view.blurred:
             slabs = alpha_slabs(splat_set, order, view)
             # The same camera, so the same order.
-            pinhole = replace(view, coc_per_inverse_depth=0.0)
+            pinhole = pinhole_of(view)
             pinhole_frags = rasterize(alpha_screen_splats(splat_set, pinhole, order), pinhole)
         image, depth = alpha_composite_pass(rasterize(screen, view), screen, view,
                                             np.asarray(scene.render.background), slabs,
@@ -87,7 +95,13 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
         return ReferenceView(screen, image=image, alpha_depth=depth)
     screen = screen_splats(splat_set, view)
     stages = ReferenceView(screen)
-    frags = rasterize(screen, view)
+    drawn = screen
+    if uses_lens_visibility(scene, view.blurred):
+        front = pinhole_front_view(view)
+        stages.pinhole_front = pinhole_front_layer(screen_splats(splat_set, front), front)
+        stages.lens_visibility = lens_visibility_pass(screen, view, *stages.pinhole_front)
+        drawn = replace(screen, amplitude=screen.amplitude * stages.lens_visibility)
+    frags = rasterize(drawn, view)
     previous = None
     budget = layer_budget(scene, view.blurred)
     unbounded = unbounded_last_layer(scene)
@@ -98,7 +112,7 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
             depth = visibility_pass(frags, view, previous, bound_by_discs_only=budget == 1)
             if np.all(depth >= EMPTY_DEPTH):
                 break
-        cw, dor = accumulation_pass(frags, screen, view, previous, depth)
+        cw, dor = accumulation_pass(frags, drawn, view, previous, depth)
         stages.layer_depths.append(depth)
         stages.color_weights.append(cw)
         stages.depth_opacity_ranges.append(dor)

@@ -64,6 +64,9 @@ class RenderSettings:
     accumulation_precision: str = "float32"
     #: One of COMPOSITINGS; None: by model kind (:meth:`Scene.compositing`).
     compositing: str | None = None
+    #: A blurred opaque view weights the splats hidden behind a nearer, less blurred surface by
+    #: their visibility from the lens (dofsplat.pipeline.uses_lens_visibility).
+    lens_visibility: bool = True
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ OVERRIDES: dict[str, str] = {
     "layers": "render",
     "prefilter_variance": "render",
     "kernel": "render",
+    "lens_visibility": "render",
     "shading": "render",
     "lod": "render",
     "lod_bias": "render",
