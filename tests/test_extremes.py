@@ -255,7 +255,9 @@ def test_huge_depth_range_merges_the_card_with_the_wall(renderer, lens):
     covers the pixel with sum rho ~ 1), instead of the card occluding the wall. Measured: that
     mean to 1e-6, the plain average of the card alone and the wall alone to 0.01, the card
     alone off by up to 0.34; the blurred card's fringe is no longer a layer of its own."""
-    scene = _small(**lens)
+    # The merge alone: without the lens-visibility weight, which would take the light of the
+    # wall hidden behind the blurred card from the sum (tests/test_lens_visibility.py).
+    scene = apply_overrides(_small(**lens), lens_visibility=False)
     card = dataclasses.replace(scene, models=scene.models[:1])
     wall = dataclasses.replace(scene, models=scene.models[1:])
     card_alone, wall_alone = renderer.render(card), renderer.render(wall)

@@ -39,6 +39,10 @@ def test_frame_memory_counts_each_target():
                                      alpha_compositing=True) == 100 * (32 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "splat",
                                      alpha_compositing=True) == 100 * (32 + 80 + 16 + 80)
+    # a blurred opaque view's pinhole front layer: a float32 layer and a peel mask of its own,
+    # whatever the layers' precision
+    assert limits.frame_memory_bytes(10, 10, 3, "float16", "splat",
+                                     pinhole_front=True) == 100 * (3 * 28 + 8 + 36 + 8 + 16 + 80)
 
 
 def test_memory_check():

@@ -15,6 +15,9 @@ from dofsplat.gl.passes import (
 )
 from dofsplat.view import View
 
+#: The storage of the front layer's sums (a key of dofsplat.gl.passes.COLOR_WEIGHT_DTYPES).
+FRONT_PRECISION = "float32"
+
 
 class LensVisibilityPass:
     """The pinhole front view's draw list set up (a setup pass of its own, so the blurred
@@ -28,15 +31,15 @@ class LensVisibilityPass:
         self.targets: LayerTargets | None = None
 
     def pinhole_front_layer(self, geometry: SplatGeometry, pinhole: View,
-                            spans: list[SetupSpan], precision: str) -> LayerTarget:
+                            spans: list[SetupSpan]) -> LayerTarget:
         """The first layer of ``pinhole`` (dofsplat.pipeline.pinhole_front_view; its draw list
-        in ``geometry``'s indices), its sums read as the twin's ``pinhole_front_layer``, at
-        ``render.accumulation_precision``."""
+        in ``geometry``'s indices), its sums read as the twin's ``pinhole_front_layer``. Its
+        coverage is float32 whatever ``render.accumulation_precision``: float16 would move the
+        weights, and with them the float32 depth sums of every layer."""
         size = (pinhole.width, pinhole.height)
-        if self.targets is None or (self.targets.size, self.targets.precision) != (size,
-                                                                                  precision):
+        if self.targets is None or self.targets.size != size:
             self.release_targets()
-            self.targets = LayerTargets(self.ctx, size, precision)
+            self.targets = LayerTargets(self.ctx, size, FRONT_PRECISION)
         self.setup_pass.run(geometry, pinhole, spans)
         values = view_uniforms(pinhole)
         self.layer_passes.visibility(self.targets, 0, self.setup_pass, values,

@@ -16,6 +16,7 @@ from pathlib import Path
 import moderngl
 
 from dofsplat.errors import DofsplatError
+from dofsplat.gl.lens_visibility import FRONT_PRECISION
 from dofsplat.gl.passes import COLOR_WEIGHT_DTYPES
 from dofsplat.pipeline import layer_budget, uses_lens_visibility
 from dofsplat.scene import Scene
@@ -62,7 +63,7 @@ def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
     views = (ALPHA_TARGET_BYTES if alpha_compositing
              else layers * layer_bytes(precision) + PEEL_MASK_BYTES)
     if pinhole_front:
-        views += layer_bytes(precision) + PEEL_MASK_BYTES
+        views += layer_bytes(FRONT_PRECISION) + PEEL_MASK_BYTES
     if alpha_compositing and method == "splat":
         views += ALPHA_SLAB_BYTES
     per_pixel = views + RESOLVE_BYTES + HOST_BYTES

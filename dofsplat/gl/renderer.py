@@ -205,8 +205,8 @@ class Renderer:
         draw = draw_list(splat_set, front)
         self._geometry.set_indices(draw.indices)
         self._level0_indices_uploaded = False
-        return self.lens_visibility_pass.pinhole_front_layer(
-            self._geometry, front, model_spans(draw.ranges), scene.render.accumulation_precision)
+        return self.lens_visibility_pass.pinhole_front_layer(self._geometry, front,
+                                                             model_spans(draw.ranges))
 
     @on_own_context
     def render_view(self, scene: Scene, view: View) -> tuple[np.ndarray, int]:
@@ -310,8 +310,8 @@ class Renderer:
         same = targets is not None and (targets.size, targets.precision) == (size, precision)
         layers = len(targets.layers) * layer_bytes(precision) + PEEL_MASK_BYTES if same else 0
         front = self.lens_visibility_pass.targets
-        if front is not None and (front.size, front.precision) == (size, precision):
-            layers += layer_bytes(precision) + PEEL_MASK_BYTES
+        if front is not None and front.size == size:
+            layers += layer_bytes(front.precision) + PEEL_MASK_BYTES
         image = RESOLVE_BYTES if self.resolve_pass.has_target(size) else 0
         return size[0] * size[1] * (layers + image)
 
