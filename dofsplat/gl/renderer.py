@@ -3,9 +3,9 @@
 Per view: (a blurred view: its pinhole front layer, which weights hidden splats by their
 visibility from the lens) -> (for each layer: visibility -> accumulation) -> resolve, or in
 alpha compositing (captures) the draw list sorted by depth on the CPU -> one alpha pass.
-Methods: "splat" renders
-the centre view with per-splat CoC blur; "accum" averages sheared pinhole lens-sample views (the
-ground truth); "postfilter" is the pinhole view blurred in image space (the baseline).
+Methods: "splat" renders the centre view with per-splat CoC blur; "accum" averages sheared
+pinhole lens-sample views (the ground truth); "postfilter" is the pinhole view blurred in image
+space (the baseline).
 """
 
 import statistics
