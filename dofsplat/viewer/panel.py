@@ -202,6 +202,9 @@ def _render_settings(viewer: PanelHost) -> None:
                                        "auto" if layers == 0 else "%d")
     if changed:
         viewer.apply(layers=min(max(layers, 0), MAX_LAYERS) or None)
+    changed, visibility = imgui.checkbox("lens visibility", render.lens_visibility)
+    if changed:
+        viewer.apply(lens_visibility=visibility)
     changed, lod = imgui.checkbox("level of detail", render.lod)
     if changed:
         viewer.apply(lod=lod)
