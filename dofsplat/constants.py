@@ -197,7 +197,9 @@ MERGE_COVERAGE_SLACK = 0.25
 #: its box), by how much of the lens sees it: 1 - the mean pinhole coverage of what lies nearer,
 #: over a disc of radius |rho_front - rho_splat| (signed CoC radii, px) around its centre. The
 #: rays that would carry that light past the nearer surface's blurred fringe are the ones the
-#: nearer surface stops; without the weight the layers composite it under the fringe.
+#: nearer surface stops; without the weight the layers composite it under the fringe. (Behind
+#: a sharp nearer surface the weight is another one: LENS_VISIBILITY_BLURRED_RATIO. The
+#: figures of the next three constants are the first one's alone.)
 #: A splat is hidden where the pinhole front surface at its centre is nearer than its own depth
 #: by more than this fraction of it (and the taps count what is nearer by as much).
 HIDDEN_DEPTH_FRACTION = 0.05
@@ -219,6 +221,20 @@ LENS_VISIBILITY_RAMP_PX = 4.0
 #: edge: 33.89 / 32.09 dB at 32 / 64 px, where this cut (1186 nodes of the default scene at
 #: 160x120) scores 34.03 / 32.24 and the full pinhole cut (92314) 34.04 / 32.27.
 LENS_VISIBILITY_FOOTPRINT_PX = 4.0
+#: That weight ("seen by the lens": 1 - the share of the lens the nearer surface blocks) is right
+#: where the nearer surface is blurred too: its fringe, composited "over", covers little of
+#: where the hidden light lands. Behind a sharp surface the light the lens blocks is what
+#: would land on that surface, which "over" hides already; there the weight is the light let
+#: past the surface over the light "over" lets past it ("past over": both from taps, the
+#: pixels the light lands on read in the pinhole front). The weight blends from "past over" to
+#: "seen by the lens" as |rho_front| / |rho_splat| grows to this ratio. Against accum 256:
+#: "seen by the lens" alone, the default scene (160x120, CoC 2 / 4 / 8 / 16 / 32 / 64 px)
+#: 47.28 / 43.20 / 39.47 / 36.66 / 34.03 / 32.24 dB, but igea and the bunnies with their own
+#: lenses (200x150) 41.86 and 40.78 dB, 42.64 and 41.21 without any weight (a sharp head before
+#: a blurred backdrop); "past over" alone 44.13 / 42.22 / 39.39 / 36.75 / 33.39 / 31.71, igea
+#: 42.52; this blend 47.28 / 43.20 / 39.50 / 36.72 / 34.00 / 32.24, igea 42.61, bunnies 41.20
+#: (a ratio of 0.3: 34.03 at 32 px, igea 42.49; 1: 33.77 at 32 px, igea 42.66).
+LENS_VISIBILITY_BLURRED_RATIO = 0.5
 #: The golden angle (radians) between consecutive taps of the spiral.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: Texture units of the pinhole front layer's (sum rho c, sum rho) and depth sums in the
@@ -331,6 +347,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
     "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,
     "LENS_VISIBILITY_RAMP_PX": LENS_VISIBILITY_RAMP_PX,
+    "LENS_VISIBILITY_BLURRED_RATIO": LENS_VISIBILITY_BLURRED_RATIO,
     "GOLDEN_ANGLE": GOLDEN_ANGLE,
     "ALPHA_MAX": ALPHA_MAX,
     "SH_TABLE_WIDTH": SH_TABLE_WIDTH,

@@ -48,6 +48,18 @@ def test_rule_on_synthetic_pinhole_layers():
     assert 0.35 < lens_visibility_pass(splats, view, coverage, depth)[0] < 0.65
 
 
+def test_behind_a_sharp_surface_the_weight_leaves_it_to_over():
+    """A backdrop splat 3 px inside the edge of a nearly sharp surface (CoC -2.4 px against its
+    -37.5): the lens sees about half of it, but the half it cannot see would land on that
+    surface, which "over" hides anyway; the weight keeps nearly all of it."""
+    view = SimpleNamespace(coc_per_inverse_depth=100.0, inverse_focus=0.5, near=0.1)
+    coverage = np.ones((80, 120))
+    depth = np.full((80, 120), 8.0)
+    depth[:, :60] = 2.1
+    splat = SimpleNamespace(center_px=np.array([(57.0, 40.0)]), view_depth=np.array([8.0]))
+    assert lens_visibility_pass(splat, view, coverage, depth)[0] > 0.9
+
+
 def test_disc_taps_cover_the_unit_disc_evenly():
     taps = disc_taps(32)
     radius = np.hypot(*taps.T)

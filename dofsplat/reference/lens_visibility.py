@@ -6,15 +6,20 @@
 The layers composite the blurred light of a splat that the pinhole view hides (a floor behind a
 box) under the nearer surface's blurred fringe. Where both lie on the same side of the focus
 plane and the hidden one is blurred more, the rays that would carry its light to a pixel past
-that fringe are the ones the nearer surface stops, so the lens shows almost none of it. Its
-kernel is weighted by 1 - the mean pinhole coverage of what lies nearer, over a disc of radius
-|rho_front - rho_splat| around its centre (rho: signed CoC radius, px; front: the nearer surface
-at its centre): a hidden splat the lens sees around the edge keeps part of its weight, one deep
-behind keeps none. Splats in focus, or hidden behind a surface across the focus (a blurred card
-in front of a sharp wall), keep their weight: there "over" is already right. Within a few px of
-the nearer surface's edge the hidden light falls under its blurred fringe, whose coverage "over"
-already takes from it, so the weight's share grows with the disc's radius
-(LENS_VISIBILITY_RAMP_PX).
+that fringe are the ones the nearer surface stops, so the lens shows almost none of it. Lens
+point t carries the splat's light to the pixel centre + rho_s t and crosses the nearer
+surface's depth at centre + (rho_s - rho_f) t (rho: signed CoC radius, px; s the splat, f the
+nearer surface at its centre in the pinhole view), so 32 taps t of the lens give "seen by the
+lens", 1 - the mean front coverage of what lies nearer there (a hidden splat the lens sees
+around the edge keeps part of its weight, one deep behind keeps none; within a few px of
+|rho_s - rho_f| its share grows, LENS_VISIBILITY_RAMP_PX, as the light falls under the nearer
+surface's blurred fringe that "over" already applies). Behind a sharp surface the blocked light
+is what would land on that surface, which "over" already hides: there the weight is "past
+over", the light let past the surface over the light "over" lets past it (the front coverage at
+the pixels centre + rho_s t). It blends from the one to the other as |rho_f| / |rho_s| grows to
+LENS_VISIBILITY_BLURRED_RATIO. Splats in focus, or hidden behind a surface across the focus (a
+blurred card in front of a sharp wall), keep their weight: there "over" is already right. Taps
+beyond the image read its nearest edge pixel.
 """
 
 import numpy as np
@@ -22,6 +27,7 @@ import numpy as np
 from dofsplat.constants import (
     GOLDEN_ANGLE,
     HIDDEN_DEPTH_FRACTION,
+    LENS_VISIBILITY_BLURRED_RATIO,
     LENS_VISIBILITY_RAMP_PX,
     LENS_VISIBILITY_TAPS,
 )
@@ -76,13 +82,25 @@ def lens_visibility_pass(screen: ScreenSplats, view: View, coverage: np.ndarray,
     applies = (hidden & (np.sign(rho_front) == np.sign(rho_splat))
                & (np.abs(rho_splat) > np.abs(rho_front)))
     index = np.flatnonzero(applies)
-    radius = np.abs(rho_front - rho_splat)[index]
-    blocked = np.zeros(len(index))
-    for tap in disc_taps():
-        x = centre[index, 0] + radius * tap[0]
-        y = centre[index, 1] + radius * tap[1]
-        blocked += at(coverage, x, y) * (at(depth, x, y) < limit[index])
+    rho_splat, rho_front, limit = rho_splat[index], rho_front[index], limit[index]
+    x, y = centre[index, 0], centre[index, 1]
+
+    def nearer_coverage(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        return at(coverage, x + dx, y + dy) * (at(depth, x + dx, y + dy) < limit)
+
+    # Lens point t (unit disc) carries the splat's light to the pixel centre + rho_splat t,
+    # past the nearer surface's depth at centre + (rho_splat - rho_front) t.
+    seen = np.zeros(len(index))
+    under_over = np.zeros(len(index))
+    for tx, ty in disc_taps():
+        seen += 1.0 - nearer_coverage((rho_splat - rho_front) * tx, (rho_splat - rho_front) * ty)
+        under_over += 1.0 - nearer_coverage(rho_splat * tx, rho_splat * ty)
+    past_over = np.where(under_over > 0, np.minimum(seen / np.maximum(under_over, 1e-30), 1.0),
+                         1.0)
+    share = np.minimum(np.abs(rho_splat - rho_front) / LENS_VISIBILITY_RAMP_PX, 1.0)
+    seen_by_lens = 1.0 - share * (1.0 - seen / LENS_VISIBILITY_TAPS)
+    blurred = np.minimum(np.abs(rho_front) / (LENS_VISIBILITY_BLURRED_RATIO * np.abs(rho_splat)),
+                         1.0)
     weight = np.ones(len(z))
-    share = np.minimum(radius / LENS_VISIBILITY_RAMP_PX, 1.0)
-    weight[index] = 1.0 - share * blocked / LENS_VISIBILITY_TAPS
+    weight[index] = past_over + blurred * (seen_by_lens - past_over)
     return weight
