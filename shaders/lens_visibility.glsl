@@ -15,8 +15,11 @@ uniform float near_depth;
 // Where nothing is: farther than any depth (the twin's inf).
 const float NO_FRONT_DEPTH = 3.0e38;
 
+// The texel of a window position, the nearest edge texel beyond the image. Clamped as floats:
+// a huge CoC's taps lie beyond int range, whose conversion GLSL leaves undefined.
 ivec2 front_texel(vec2 px) {
-    return clamp(ivec2(floor(px)), ivec2(0), textureSize(front_color_weight, 0) - 1);
+    vec2 last = vec2(textureSize(front_color_weight, 0) - 1);
+    return ivec2(clamp(floor(px), vec2(0.0), last));
 }
 
 float front_depth(ivec2 texel) {

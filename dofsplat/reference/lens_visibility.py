@@ -38,7 +38,7 @@ from dofsplat.view import View
 
 def disc_taps(count: int = LENS_VISIBILITY_TAPS) -> np.ndarray:
     """(count, 2) points spread evenly over the unit disc: a Fibonacci spiral, as
-    lens_visibility.glsl's tap()."""
+    lens_visibility.glsl's disc_tap()."""
     k = np.arange(count) + 0.5
     radius, angle = np.sqrt(k / count), k * GOLDEN_ANGLE
     return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
