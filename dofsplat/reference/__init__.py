@@ -1,13 +1,15 @@
 """The NumPy reference: the same maths as the shaders, stage by stage, for tests on small images.
 
-``splat_setup`` (splat.vert) -> ``rasterize`` (splat_quad.vert + the fragment kernel) ->
-``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``, or in alpha
+``splat_setup`` (splat.vert) -> (a blurred opaque view: ``lens_visibility_pass`` over its
+``lens_visibility.pinhole_front_layer``) -> ``rasterize`` (splat_quad.vert + the fragment
+kernel) -> ``visibility_pass`` / ``accumulation_pass`` per layer -> ``resolve_pass``, or in alpha
 compositing ``dofsplat.pipeline.depth_order`` -> ``splat_setup`` -> ``rasterize`` ->
 ``alpha_composite_pass``; ``render_reference`` runs them exactly as
 ``dofsplat.gl.renderer.Renderer`` does.
 """
 
 from dofsplat.reference.alpha import alpha_composite_pass
+from dofsplat.reference.lens_visibility import lens_visibility_pass
 from dofsplat.reference.passes import (
     Fragments,
     accumulation_pass,
@@ -26,6 +28,7 @@ __all__ = [
     "ScreenSplats",
     "accumulation_pass",
     "alpha_composite_pass",
+    "lens_visibility_pass",
     "rasterize",
     "render_reference",
     "render_view",

@@ -77,9 +77,11 @@ def alpha_screen_splats(splat_set: SplatSet, view: View,
 
 
 def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
-    """One view through the layer loop: peel until the budget is spent or a layer is empty;
-    in alpha compositing, sort and composite (a blurred view by depth slabs, whose pinhole
-    coverage comes from the same splats set up without CoC)."""
+    """One view through the layer loop: peel until the budget is spent or a layer is empty,
+    a blurred opaque view's kernels weighted by their lens visibility (from its pinhole front
+    layer, dofsplat.reference.lens_visibility); in alpha compositing, sort and composite (a
+    blurred view by depth slabs, whose pinhole coverage comes from the same splats set up
+    without CoC)."""
     if view.alpha_compositing:
         order = alpha_order(splat_set, view)
         screen = alpha_screen_splats(splat_set, view, order)
