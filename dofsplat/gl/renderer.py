@@ -156,7 +156,7 @@ class Renderer:
         splat_set = self._upload(scene)
         pinhole_front = None
         if uses_lens_visibility(scene, view.blurred):
-            pinhole_front = self._pinhole_front_layer(scene, splat_set, view)
+            pinhole_front = self._pinhole_front_layer(splat_set, view)
         # Level 0 is the same list in every view without LOD (all lens samples of "accum"):
         # upload it once per splat set rather than once per view.
         if view.lod_bias is not None or not self._level0_indices_uploaded:
@@ -197,8 +197,7 @@ class Renderer:
             keep.image = read_texture(image)
         return image, len(used)
 
-    def _pinhole_front_layer(self, scene: Scene, splat_set: SplatSet,
-                             view: View) -> LayerTarget:
+    def _pinhole_front_layer(self, splat_set: SplatSet, view: View) -> LayerTarget:
         """The pinhole front layer of a blurred view's lens-visibility weight, drawn from its
         own draw list (dofsplat.pipeline.pinhole_front_view), which takes the index buffer."""
         front = pinhole_front_view(view)
