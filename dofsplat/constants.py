@@ -235,6 +235,23 @@ LENS_VISIBILITY_FOOTPRINT_PX = 4.0
 #: 42.52; this blend 47.28 / 43.20 / 39.50 / 36.72 / 34.00 / 32.24, igea 42.61, bunnies 41.20
 #: (a ratio of 0.3: 34.03 at 32 px, igea 42.49; 1: 33.77 at 32 px, igea 42.66).
 LENS_VISIBILITY_BLURRED_RATIO = 0.5
+#: A splat hidden just behind the front (farther than the front's mean same-surface merge
+#: range at its centre, nearer than that plus this many of its own CoC radii in scene units,
+#: |rho_s| z / eta) is one that the blurred view's layers take into the front's layer, where no
+#: "over" hides it: a box's bottom face and the board under it, 0.1 behind its top face at a
+#: 5 px CoC (the chessboard's plinths, a bright streaked slab without it). Its weight is then
+#: "seen by the lens" in full, without the ramp, whichever surface is blurred more. With the
+#: front of bounding fragments only (LensVisibilityPass, its kernels' tails dropped), against
+#: accum 256 (the default scene 160x120, CoC 2 / 4 / 8 / 16 / 32 / 64 px; the scenes' own lenses
+#: at 200 px wide: the chessboard without its glass queen, bunnies, chameleon, igea,
+#: milk_carton; default): 0 (no such branch) 47.31 / 43.22 / 39.56 / 36.75 / 33.82 / 32.06 dB;
+#: 29.88, 41.24, 40.90, 42.64, 47.97, 39.45; 2 -> 47.34 / 43.37 / 39.93 / 37.35 / 34.09 /
+#: 32.04; 31.20, 41.47, 41.13, 42.65, 47.67, 39.66; 4 -> 47.38 / 43.45 / 40.02 / 37.36 / 34.52
+#: / 32.83; 31.23, 42.03, 41.15, 42.55, 47.67, 39.92; 8 -> 47.33 / 43.26 / 39.70 / 36.75 /
+#: 34.50 / 32.87; 31.23, 42.04, 41.27, 42.49, 47.67, 39.72. Without the front's tails dropped
+#: the leakage scene fell from 55.1 to 31.0 dB: at a sharp card's edge the front's mean depth
+#: was a blend of card and wall, which put the wall's splats just behind "the front".
+SAME_LAYER_COC_EXTENTS = 4.0
 #: The golden angle (radians) between consecutive taps of the spiral.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: Texture units of the pinhole front layer's (sum rho c, sum rho) and depth sums in the
@@ -346,6 +363,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "MAX_LIGHTS": MAX_LIGHTS,
     "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
     "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,
+    "SAME_LAYER_COC_EXTENTS": SAME_LAYER_COC_EXTENTS,
     "LENS_VISIBILITY_RAMP_PX": LENS_VISIBILITY_RAMP_PX,
     "LENS_VISIBILITY_BLURRED_RATIO": LENS_VISIBILITY_BLURRED_RATIO,
     "GOLDEN_ANGLE": GOLDEN_ANGLE,

@@ -54,10 +54,11 @@ def unbounded_last_layer(scene: Scene) -> bool:
 def uses_lens_visibility(scene: Scene, blurred: bool) -> bool:
     """Whether a view of ``scene`` (``blurred``: ``View.blurred``) weights its hidden splats
     by their visibility from the lens (``render.lens_visibility``;
-    dofsplat.reference.lens_visibility): a blurred view (method "splat") of an opaque scene,
-    which is one of surfels (a transparent surface in front passes light its coverage alone
-    does not tell; captures composite by alpha)."""
-    return scene.render.lens_visibility and blurred and scene_is_opaque(scene)
+    dofsplat.reference.lens_visibility): a blurred view (method "splat") of surfels (captures
+    composite by alpha). A transparent surface in front stops its opacity's share of the
+    light."""
+    return (scene.render.lens_visibility and blurred
+            and all(m.capture is None for m in scene.models))
 
 
 def pinhole_of(view: View) -> View:

@@ -16,6 +16,9 @@ layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 void main() {
     float r2 = splat_radius2();
     if (!inside_cutoff(r2)) discard;
+#ifdef BOUNDING_FRAGMENTS_ONLY
+    if (!bounds_layer(r2)) discard;
+#endif
     vec2 depth_range = fragment_depth_interval();
     float depth = depth_range.x;
     float near_end = (depth - depth_range.y) / depth_scale;

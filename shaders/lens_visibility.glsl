@@ -1,16 +1,21 @@
 // The lens-visibility weight of a blurred view's splat (NumPy twin:
 // dofsplat.reference.lens_visibility.lens_visibility_pass, which says why): where the pinhole
-// view hides it behind a surface on its side of the focus that is blurred less, how much of its
-// light the lens lets past that surface, as a share of what the layers' "over" lets past it;
-// 1 elsewhere. The pinhole front layer: the first layer's sums of the view without its blur,
-// from a LOD cut of its own (dofsplat.pipeline.pinhole_front_view;
+// view hides it just behind the surface in front (in that surface's layer), the light the lens
+// lets past that surface; hidden deeper, behind a surface on its side of the focus that is
+// blurred less, that light as a share of what the layers' "over" lets past it; 1 elsewhere.
+// The pinhole front layer: the first layer's sums of the view without its blur, of its
+// bounding fragments, from a LOD cut of its own (dofsplat.pipeline.pinhole_front_view;
 // LensVisibilityPass.pinhole_front_layer).
 
 uniform sampler2D front_color_weight;          // (sum rho c, sum rho): .a the coverage
-uniform sampler2D front_depth_opacity_range;   // (sum rho z, ., ., sum rho): the mean depth
+// (sum rho z, sum rho opacity, sum rho merge range, sum rho)
+uniform sampler2D front_depth_opacity_range;
 uniform float coc_per_inverse_depth;
 uniform float inverse_focus;
 uniform float near_depth;
+#ifndef MERGED_RANGES
+#define MERGED_RANGES 4.0
+#endif
 
 // Where nothing is: farther than any depth (the twin's inf).
 const float NO_FRONT_DEPTH = 3.0e38;
@@ -38,29 +43,46 @@ vec2 disc_tap(int k) {
     return sqrt(t / float(LENS_VISIBILITY_TAPS)) * vec2(cos(angle), sin(angle));
 }
 
-// The front's coverage of what lies nearer than ``limit`` at a window position.
+// The share of the light the front stops where it lies nearer than ``limit``, at a window
+// position: its coverage times its opacity.
 float nearer_coverage(vec2 px, float limit) {
     ivec2 texel = front_texel(px);
-    if (!(front_depth(texel) < limit)) return 0.0;
-    return clamp(texelFetch(front_color_weight, texel, 0).a, 0.0, 1.0);
+    vec4 sums = texelFetch(front_depth_opacity_range, texel, 0);
+    if (!(sums.w > 0.0 && sums.x / sums.w < limit)) return 0.0;
+    return clamp(texelFetch(front_color_weight, texel, 0).a, 0.0, 1.0) * sums.y / sums.w;
+}
+
+// Of LENS_VISIBILITY_TAPS lens points t, the sum of 1 - nearer_coverage(centre + radius t).
+float seen_by_taps(vec2 center_px, float radius, float limit) {
+    float seen = 0.0;
+    for (int k = 0; k < LENS_VISIBILITY_TAPS; ++k) {
+        seen += 1.0 - nearer_coverage(center_px + radius * disc_tap(k), limit);
+    }
+    return seen;
 }
 
 float lens_visibility(vec2 center_px, float z) {
-    float limit = z * (1.0 - HIDDEN_DEPTH_FRACTION);
-    float front = front_depth(front_texel(center_px));
-    if (!(front < limit)) return 1.0;
     float rho_splat = signed_coc_px(max(z, near_depth));
-    float rho_front = signed_coc_px(front);
-    if (sign(rho_front) != sign(rho_splat) || abs(rho_splat) <= abs(rho_front)) return 1.0;
+    float taps = float(LENS_VISIBILITY_TAPS);
+    vec4 centre = texelFetch(front_depth_opacity_range, front_texel(center_px), 0);
+    float front = centre.w > 0.0 ? centre.x / centre.w : NO_FRONT_DEPTH;
+    float front_range = centre.w > 0.0 ? centre.z / centre.w : 0.0;
+    float rho_front = signed_coc_px(centre.w > 0.0 ? front : 1.0);
+    if (sign(rho_front) != sign(rho_splat)) return 1.0;
+    // Hidden just behind the front, within the reach of its own CoC: the layers take it into
+    // the front's layer, where no "over" hides it; the light the lens lets past in full.
+    float gap = z - front;
+    if (gap > front_range && gap < front_range + SAME_LAYER_COC_EXTENTS * abs(rho_splat) * z / eta) {
+        return seen_by_taps(center_px, rho_splat - rho_front, z - front_range) / taps;
+    }
+    // Hidden behind a nearer surface that is blurred less: the layers composite its light
+    // under that surface's fringe.
+    float limit = z * (1.0 - HIDDEN_DEPTH_FRACTION);
+    if (!(front < limit) || abs(rho_splat) <= abs(rho_front)) return 1.0;
     // Lens point t (unit disc) carries the splat's light to the pixel centre + rho_splat t,
     // past the nearer surface's depth at centre + (rho_splat - rho_front) t.
-    float seen = 0.0, under_over = 0.0;
-    for (int k = 0; k < LENS_VISIBILITY_TAPS; ++k) {
-        vec2 t = disc_tap(k);
-        seen += 1.0 - nearer_coverage(center_px + (rho_splat - rho_front) * t, limit);
-        under_over += 1.0 - nearer_coverage(center_px + rho_splat * t, limit);
-    }
-    float taps = float(LENS_VISIBILITY_TAPS);
+    float seen = seen_by_taps(center_px, rho_splat - rho_front, limit);
+    float under_over = seen_by_taps(center_px, rho_splat, limit);
     float past_over = under_over > 0.0 ? min(seen / under_over, 1.0) : 1.0;
     float share = min(abs(rho_splat - rho_front) / LENS_VISIBILITY_RAMP_PX, 1.0);
     float seen_by_lens = 1.0 - share * (1.0 - seen / taps);

@@ -13,16 +13,27 @@ from dofsplat.constants import LENS_VISIBILITY_RAMP_PX
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.passes import read_texture
 from dofsplat.pipeline import uses_lens_visibility
-from dofsplat.reference.lens_visibility import disc_taps, lens_visibility_pass
+from dofsplat.reference.lens_visibility import PinholeFront, disc_taps, lens_visibility_pass
 from dofsplat.reference.render import render_view
 from dofsplat.scene.config import apply_overrides
 from dofsplat.splats import scene_splats
 
 
+def _front(coverage: np.ndarray, depth: np.ndarray, merge_range: float = 0.0,
+           opacity: float = 1.0) -> PinholeFront:
+    return PinholeFront(coverage, depth, np.full(depth.shape, merge_range),
+                        np.full(depth.shape, opacity))
+
+
+#: The focus at depth 2, 100 px of CoC per unit of 1/z: depth 8 -> rho -37.5, 4 -> -25,
+#: 4.5 -> -27.8, 1.5 -> +16.7, 1 -> +50 (in front of the focus). A CoC of |rho| px spans
+#: |rho| z / 1e4 in scene units: far below the gaps of the deeper rule's tests.
+SYNTHETIC_VIEW = SimpleNamespace(coc_per_inverse_depth=100.0, inverse_focus=0.5, near=0.1,
+                                 eta=1e4)
+
+
 def test_rule_on_synthetic_pinhole_layers():
-    # The focus at depth 2, 100 px of CoC per unit of 1/z: depth 8 -> rho -37.5, 4 -> -25,
-    # 4.5 -> -27.8, 1.5 -> +16.7, 1 -> +50 (in front of the focus).
-    view = SimpleNamespace(coc_per_inverse_depth=100.0, inverse_focus=0.5, near=0.1)
+    view = SYNTHETIC_VIEW
     # The pinhole front layer, fully covering: depth 4 left of x = 60, 8 up to x = 100, then 1.
     coverage = np.ones((80, 120))
     depth = np.full((80, 120), 8.0)
@@ -31,7 +42,7 @@ def test_rule_on_synthetic_pinhole_layers():
     centres = [(20, 40), (57, 40), (90, 40), (110, 40), (110, 40), (110, 40), (20, 40)]
     splats = SimpleNamespace(center_px=np.array(centres, float),
                              view_depth=np.array([8.0, 8.0, 8.0, 2.0, 8.0, 1.5, 4.5]))
-    weight = lens_visibility_pass(splats, view, coverage, depth)
+    weight = lens_visibility_pass(splats, view, _front(coverage, depth))
     deep, edge, seen, in_focus, across, blurred_less, close_behind = weight
     assert deep == 0.0  # its 12.5 px disc lies wholly over the nearer surface
     assert 0.2 < edge < 0.8  # 3 px inside that surface's edge: the lens sees part of it
@@ -45,19 +56,39 @@ def test_rule_on_synthetic_pinhole_layers():
     assert close_behind == pytest.approx(1.0 - radius / LENS_VISIBILITY_RAMP_PX)
     # Half the disc uncovered: about half the weight.
     coverage[:, 20:] = 0.0
-    assert 0.35 < lens_visibility_pass(splats, view, coverage, depth)[0] < 0.65
+    assert 0.35 < lens_visibility_pass(splats, view, _front(coverage, depth))[0] < 0.65
+    # A front of opacity 0.35 stops that share of the light.
+    glass = lens_visibility_pass(splats, view, _front(np.ones((80, 120)), depth, opacity=0.35))
+    assert glass[0] == pytest.approx(0.65)
 
+
+def test_just_behind_the_front_the_lens_decides_alone():
+    """A box's bottom face 0.1 behind its top face (depth 1.6 behind 1.5; its CoC, 12.5 px,
+    spans 0.02 scene units at eta 1000; the top's merge range 0.05): the layers take it into
+    the top's layer, so no "over" hides it and the weight is the lens's alone, though the top
+    is blurred more; past the top's edge the lens sees part of it. Within the top's merge
+    range it is the top's own surface."""
+    view = SimpleNamespace(**{**vars(SYNTHETIC_VIEW), "eta": 1000.0})
+    coverage = np.zeros((80, 120))
+    coverage[:, :60] = 1.0
+    depth = np.where(coverage > 0, 1.5, np.inf)
+    splats = SimpleNamespace(center_px=np.array([(30, 40), (59, 40), (30, 40)], float),
+                             view_depth=np.array([1.6, 1.6, 1.54]))
+    under, at_edge, own = lens_visibility_pass(splats, view, _front(coverage, depth, 0.05))
+    assert under == 0.0
+    assert 0.2 < at_edge < 0.8
+    assert own == 1.0
 
 def test_behind_a_sharp_surface_the_weight_leaves_it_to_over():
     """A backdrop splat 3 px inside the edge of a nearly sharp surface (CoC -2.4 px against its
     -37.5): the lens sees about half of it, but the half it cannot see would land on that
     surface, which "over" hides anyway; the weight keeps nearly all of it."""
-    view = SimpleNamespace(coc_per_inverse_depth=100.0, inverse_focus=0.5, near=0.1)
+    view = SYNTHETIC_VIEW
     coverage = np.ones((80, 120))
     depth = np.full((80, 120), 8.0)
     depth[:, :60] = 2.1
     splat = SimpleNamespace(center_px=np.array([(57.0, 40.0)]), view_depth=np.array([8.0]))
-    assert lens_visibility_pass(splat, view, coverage, depth)[0] > 0.9
+    assert lens_visibility_pass(splat, view, _front(coverage, depth))[0] > 0.9
 
 
 def test_disc_taps_cover_the_unit_disc_evenly():
@@ -76,13 +107,13 @@ def _card_over_wall(aperture: float = 0.3, **render):
     return make_scene(data)
 
 
-def test_applies_to_blurred_opaque_views_only():
+def test_applies_to_blurred_views_of_surfels_only():
     scene = _card_over_wall()
     assert uses_lens_visibility(scene, blurred=True)
     assert not uses_lens_visibility(scene, blurred=False)
     assert not uses_lens_visibility(apply_overrides(scene, lens_visibility=False), True)
     models = [replace(scene.models[0], opacity=0.5), scene.models[1]]
-    assert not uses_lens_visibility(replace(scene, models=models), True)
+    assert uses_lens_visibility(replace(scene, models=models), True)
 
 
 def test_gpu_matches_the_twin(renderer):
@@ -97,10 +128,14 @@ def test_gpu_matches_the_twin(renderer):
     layers = renderer.view_layers(scene, view)
     front = renderer.lens_visibility_pass.targets[0]
     coverage = np.clip(read_texture(front.color_weight)[..., 3], 0, 1)
-    np.testing.assert_allclose(coverage, reference.pinhole_front[0], atol=1e-4)
+    np.testing.assert_allclose(coverage, reference.pinhole_front.coverage, atol=1e-4)
     sums = read_texture(front.depth_opacity_range)
-    depth = np.where(sums[..., 3] > 0, sums[..., 0] / np.maximum(sums[..., 3], 1e-30), np.inf)
-    np.testing.assert_allclose(depth, reference.pinhole_front[1], rtol=1e-4)
+    weight = np.maximum(sums[..., 3], 1e-30)
+    depth = np.where(sums[..., 3] > 0, sums[..., 0] / weight, np.inf)
+    np.testing.assert_allclose(depth, reference.pinhole_front.depth, rtol=1e-4)
+    merge_range = np.where(sums[..., 3] > 0, sums[..., 2] / weight, 0.0)
+    np.testing.assert_allclose(merge_range, reference.pinhole_front.merge_range, rtol=1e-4,
+                               atol=1e-7)
     # The weighted layers: colour sums of every layer, and the image.
     for gpu, ref in zip(layers.color_weights, reference.color_weights, strict=True):
         np.testing.assert_allclose(gpu, ref, atol=2e-4)
@@ -128,3 +163,30 @@ def test_setting_from_scene_file_and_override():
     assert _card_over_wall(lens_visibility=False).render.lens_visibility is False
     with pytest.raises(DofsplatError, match="lens_visibility"):
         _card_over_wall(lens_visibility="yes")
+
+
+#: A pawn's plinth (a box) on a board, the chessboard's camera and lens at 200x150: the box's
+#: bottom face and the board under it lie 0.1 behind its top face, within the top's CoC (4 px).
+PLINTH_ON_BOARD = {
+    "camera": {"position": [0.75, 0.8, 2.7], "look_at": [0.45, 0.1, 1.25], "fov_y": 40.0,
+               "width": 200, "height": 150},
+    "lens": {"aperture_radius": 0.09, "focus_distance": 2.7},
+    "model": [
+        {"shape": "plane", "size": [1.0, 1.0], "spacing": 0.011, "pattern": "checker",
+         "pattern_scale": 0.5, "color": [0.78, 0.66, 0.45], "color2": [0.22, 0.11, 0.05],
+         "translate": [0.75, 0.0, 1.25]},
+        {"shape": "box", "size": [0.28, 0.05, 0.28], "spacing": 0.007,
+         "color": [0.85, 0.82, 0.74], "translate": [0.75, 0.025, 1.25]},
+    ],
+}
+
+
+def test_a_box_on_a_board_hides_its_bottom(renderer):
+    """Without the weight the box's bottom face and the board under it blend into its blurred
+    top (a streaked slab with a hard edge, the chessboard's plinths)."""
+    scene = make_scene(PLINTH_ON_BOARD)
+    truth = accum_truth(renderer, scene, samples=64)
+    with_weight = renderer.render(scene)
+    without = renderer.render(apply_overrides(scene, lens_visibility=False))
+    print(f"plinth on board: {psnr(without, truth):.2f} -> {psnr(with_weight, truth):.2f} dB")
+    assert psnr(with_weight, truth) - psnr(without, truth) >= 0.8  # measured 36.83 -> 38.15

@@ -44,7 +44,8 @@ class LensVisibilityPass:
         values = view_uniforms(pinhole)
         self.layer_passes.visibility(self.targets, 0, self.setup_pass, values,
                                      bound_by_discs_only=False, followed=False)
-        self.layer_passes.accumulation(self.targets, 0, 1, self.setup_pass, values)
+        self.layer_passes.accumulation(self.targets, 0, 1, self.setup_pass, values,
+                                       bounding_only=True)
         return self.targets[0]
 
     def release_targets(self) -> None:

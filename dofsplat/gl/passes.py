@@ -285,14 +285,16 @@ class LayerPasses:
         self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
 
     def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0,
-                 lens_visibility: bool = False) -> moderngl.Program:
-        key = (fragment, peel, layers_per_pass, lens_visibility)
+                 lens_visibility: bool = False, bounding_only: bool = False) -> moderngl.Program:
+        key = (fragment, peel, layers_per_pass, lens_visibility, bounding_only)
         if key not in self.programs:
             defines = {"PEEL": 1} if peel else {}
             if layers_per_pass:
                 defines["LAYERS_PER_PASS"] = layers_per_pass
             if lens_visibility:
                 defines["LENS_VISIBILITY"] = 1
+            if bounding_only:
+                defines["BOUNDING_FRAGMENTS_ONLY"] = 1
             self.programs[key] = load_program(
                 self.ctx, fragment=fragment, defines=defines, **QUAD_STAGES)
         return self.programs[key]
@@ -356,12 +358,14 @@ class LayerPasses:
         target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
 
     def accumulation(self, targets: LayerTargets, first: int, count: int, setup: SetupPass,
-                     frame_values: dict, pinhole_front: LayerTarget | None = None) -> None:
+                     frame_values: dict, pinhole_front: LayerTarget | None = None,
+                     bounding_only: bool = False) -> None:
         """Accumulate layers first .. first + count - 1 (bounded already) in one draw; with
         ``pinhole_front`` (LensVisibilityPass.pinhole_front_layer), each kernel weighted by
         its splat's lens visibility (lens_visibility.glsl)."""
         ctx = self.ctx
-        program = self._program("accumulate.frag", first > 0, count, pinhole_front is not None)
+        program = self._program("accumulate.frag", first > 0, count, pinhole_front is not None,
+                                bounding_only)
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)

@@ -137,9 +137,12 @@ def visibility_pass(frags: Fragments, view: View, previous_layer_depth: np.ndarr
 
 def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
                       previous_layer_depth: np.ndarray | None,
-                      layer_depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      layer_depth: np.ndarray,
+                      bounding_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Sums of (rho c, rho) and (rho depth, rho opacity, rho merge range, rho) over the fragments of
-    this layer: not taken by an earlier layer, near end at or in front of the layer's bound.
+    this layer: not taken by an earlier layer, near end at or in front of the layer's bound
+    (``bounding_only``: of those, the ones that bound a layer, accumulate.frag's
+    BOUNDING_FRAGMENTS_ONLY).
 
     Exact (float64) whatever ``render.accumulation_precision`` says: GL leaves the rounding of
     a float16 blend result to the implementation (llvmpipe truncates), so the reference holds
@@ -148,6 +151,8 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
     near, _ = _near_far_ends(frags, view)
     keep = _not_taken(frags, near, previous_layer_depth)
     keep &= near <= layer_depth.ravel()[frags.pixel]
+    if bounding_only:
+        keep &= frags.bounds_layer
     px, rho, s = frags.pixel[keep], frags.weight[keep], frags.splat[keep]
     n = view.width * view.height
     color_weight = np.zeros((n, 4))

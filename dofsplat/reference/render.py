@@ -18,7 +18,11 @@ from dofsplat.pipeline import (
     uses_lens_visibility,
 )
 from dofsplat.reference.alpha import alpha_composite_pass
-from dofsplat.reference.lens_visibility import lens_visibility_pass, pinhole_front_layer
+from dofsplat.reference.lens_visibility import (
+    PinholeFront,
+    lens_visibility_pass,
+    pinhole_front_layer,
+)
 from dofsplat.reference.passes import (
     accumulation_pass,
     rasterize,
@@ -45,8 +49,8 @@ class ReferenceView:
     #: alpha compositing: the depth target (sum T alpha z, 0, 0, A), GL orientation
     alpha_depth: np.ndarray | None = None
     #: With the lens-visibility weight (dofsplat.pipeline.uses_lens_visibility): the pinhole
-    #: front layer's coverage and depth, and the weight of each row of ``screen``
-    pinhole_front: tuple[np.ndarray, np.ndarray] | None = None
+    #: front layer, and the weight of each row of ``screen``
+    pinhole_front: PinholeFront | None = None
     lens_visibility: np.ndarray | None = None
 
 
@@ -101,7 +105,7 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
     if uses_lens_visibility(scene, view.blurred):
         front = pinhole_front_view(view)
         stages.pinhole_front = pinhole_front_layer(screen_splats(splat_set, front), front)
-        stages.lens_visibility = lens_visibility_pass(screen, view, *stages.pinhole_front)
+        stages.lens_visibility = lens_visibility_pass(screen, view, stages.pinhole_front)
         drawn = replace(screen, amplitude=screen.amplitude * stages.lens_visibility)
     frags = rasterize(drawn, view)
     previous = None
