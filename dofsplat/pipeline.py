@@ -68,8 +68,11 @@ def pinhole_of(view: View) -> View:
 
 def pinhole_front_view(view: View) -> View:
     """The view whose first layer a blurred view's lens-visibility weight samples: its pinhole
-    view, drawn (with LOD) down to LENS_VISIBILITY_FOOTPRINT_PX."""
-    return replace(pinhole_of(view),
+    view, drawn (with LOD) down to LENS_VISIBILITY_FOOTPRINT_PX, at the geometric same-surface
+    range (render.depth_range_scale 1): what lies just behind a surface is judged by that
+    surface's extent, not by the user's epsilon (a tiny one made a sphere's front a sliver and
+    hid the sphere behind it)."""
+    return replace(pinhole_of(view), depth_range_scale=1.0,
                    lod_footprint_px=max(view.lod_footprint_px, LENS_VISIBILITY_FOOTPRINT_PX))
 
 

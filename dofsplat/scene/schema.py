@@ -101,9 +101,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                       "CoC blur of method splat: disc: the lens's uniform disc; gaussian: a "
                       "Gaussian of its variance (sigma = kappa R)"),
         "lens_visibility": Key(_RENDER.lens_visibility, Boolean(),
-                               "method splat, opaque scenes: weight the light of surfaces "
-                               "hidden behind a nearer, less blurred one by how much of the "
-                               "lens sees them (false: the layers composite it as it is)"),
+                               "method splat, surfels: weight the light of surfaces "
+                               "hidden behind a nearer one by how much of the lens sees them "
+                               "(false: the layers composite it as it is)"),
         "lod": Key(_RENDER.lod, Boolean(), "level of detail driven by the blur"),
         "lod_bias": Key(_RENDER.lod_bias, _NONNEG,
                         "LOD blur allowed, as a fraction of the blur variance (0: level 0 only)"),
