@@ -192,7 +192,7 @@ LAYER_MERGE_RANGES = 0.5
 MERGE_COVERAGE_SLACK = 0.25
 
 # --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -
-#: A blurred opaque view weights each splat that its pinhole view hides behind a nearer surface
+#: A blurred view of surfels weights each splat that its pinhole view hides behind a nearer surface
 #: on the same side of the focus plane, blurred less than it (the default scene's floor behind
 #: its box), by how much of the lens sees it: 1 - the mean pinhole coverage of what lies nearer,
 #: over a disc of radius |rho_front - rho_splat| (signed CoC radii, px) around its centre. The

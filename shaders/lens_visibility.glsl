@@ -27,11 +27,6 @@ ivec2 front_texel(vec2 px) {
     return ivec2(clamp(floor(px), vec2(0.0), last));
 }
 
-float front_depth(ivec2 texel) {
-    vec4 sums = texelFetch(front_depth_opacity_range, texel, 0);
-    return sums.w > 0.0 ? sums.x / sums.w : NO_FRONT_DEPTH;
-}
-
 float signed_coc_px(float z) {
     return coc_per_inverse_depth * (1.0 / z - inverse_focus);
 }
@@ -45,18 +40,18 @@ vec2 disc_tap(int k) {
 
 // The share of the light the front stops where it lies nearer than ``limit``, at a window
 // position: its coverage times its opacity.
-float nearer_coverage(vec2 px, float limit) {
+float stopped_by_front(vec2 px, float limit) {
     ivec2 texel = front_texel(px);
     vec4 sums = texelFetch(front_depth_opacity_range, texel, 0);
     if (!(sums.w > 0.0 && sums.x / sums.w < limit)) return 0.0;
     return clamp(texelFetch(front_color_weight, texel, 0).a, 0.0, 1.0) * sums.y / sums.w;
 }
 
-// Of LENS_VISIBILITY_TAPS lens points t, the sum of 1 - nearer_coverage(centre + radius t).
+// Of LENS_VISIBILITY_TAPS lens points t, the sum of 1 - stopped_by_front(centre + radius t).
 float seen_by_taps(vec2 center_px, float radius, float limit) {
     float seen = 0.0;
     for (int k = 0; k < LENS_VISIBILITY_TAPS; ++k) {
-        seen += 1.0 - nearer_coverage(center_px + radius * disc_tap(k), limit);
+        seen += 1.0 - stopped_by_front(center_px + radius * disc_tap(k), limit);
     }
     return seen;
 }
@@ -72,7 +67,8 @@ float lens_visibility(vec2 center_px, float z) {
     // Hidden just behind the front, within the reach of its own CoC: the layers take it into
     // the front's layer, where no "over" hides it; the light the lens lets past in full.
     float gap = z - front;
-    if (gap > front_range && gap < front_range + SAME_LAYER_COC_EXTENTS * abs(rho_splat) * z / eta) {
+    float same_layer_reach = front_range + SAME_LAYER_COC_EXTENTS * abs(rho_splat) * z / eta;
+    if (gap > front_range && gap < same_layer_reach) {
         return seen_by_taps(center_px, rho_splat - rho_front, z - front_range) / taps;
     }
     // Hidden behind a nearer surface that is blurred less: the layers composite its light

@@ -101,8 +101,8 @@ def lens_visibility_pass(screen: ScreenSplats, view: View, front: PinholeFront) 
         return view.coc_per_inverse_depth * (1.0 / view_depth - view.inverse_focus)
 
     def seen_by_taps(index: np.ndarray, radius: np.ndarray, limit: np.ndarray) -> np.ndarray:
-        """Of each splat ``index``, 32 lens taps' sum of 1 - the front coverage of what lies
-        nearer than ``limit`` at its centre + ``radius`` t."""
+        """Of each splat ``index``, 32 lens taps' sum of 1 - what the front stops where it lies
+        nearer than ``limit``, at the splat's centre + ``radius`` t."""
         x, y = centre[index, 0], centre[index, 1]
         seen = np.zeros(len(index))
         for tx, ty in disc_taps():
@@ -110,17 +110,17 @@ def lens_visibility_pass(screen: ScreenSplats, view: View, front: PinholeFront) 
             seen += 1.0 - at(blocked, px, py) * (at(depth, px, py) < limit)
         return seen
 
+    front_z = at(depth, centre[:, 0], centre[:, 1])
     front_range = at(front.merge_range, centre[:, 0], centre[:, 1])
-    front = at(depth, centre[:, 0], centre[:, 1])
     rho_splat = signed_coc(np.maximum(z, view.near))
-    rho_front = signed_coc(np.where(np.isfinite(front), front, 1.0))
+    rho_front = signed_coc(np.where(np.isfinite(front_z), front_z, 1.0))
     same_side = np.sign(rho_front) == np.sign(rho_splat)
     weight = np.ones(len(z))
 
     # Hidden just behind the front, within the reach of its own CoC: the blurred view's layers
     # take it into the front's layer, where no "over" hides it, so the weight is the light the
     # lens lets past the front in full (behind a box's top face, its bottom face and the board).
-    gap = z - front  # -inf where nothing is in front
+    gap = z - front_z  # -inf where nothing is in front
     same_layer = (same_side & (gap > front_range)
                   & (gap < front_range + SAME_LAYER_COC_EXTENTS * np.abs(rho_splat) * z / view.eta))
     index = np.flatnonzero(same_layer)
@@ -130,7 +130,7 @@ def lens_visibility_pass(screen: ScreenSplats, view: View, front: PinholeFront) 
     # Hidden behind a nearer surface that is blurred less: the layers composite its light
     # under that surface's fringe.
     limit = z * (1.0 - HIDDEN_DEPTH_FRACTION)
-    applies = (~same_layer & (front < limit) & same_side
+    applies = (~same_layer & (front_z < limit) & same_side
                & (np.abs(rho_splat) > np.abs(rho_front)))
     index = np.flatnonzero(applies)
     rho_splat, rho_front, limit = rho_splat[index], rho_front[index], limit[index]
