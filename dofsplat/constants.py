@@ -269,37 +269,30 @@ ALPHA_MAX = 0.99
 SH_TABLE_WIDTH = 4096
 #: Texture unit of that table in every splat program (past the profile table's).
 SH_TABLE_UNIT = 9
-#: Blurred alpha views composite depth slabs (dofsplat.pipeline.alpha_slabs): a slab is
-#: ALPHA_SLAB_COCS CoC radii deep in scene units at its depth. Its splats are summed (colour
-#: sum w c / sum w, coverage min(sum w, ALPHA_MAX), w = alpha times the slab's own pinhole
-#: coverage per unit alpha at the splat's centre) and the slabs composited "over". The mean
-#: PSNR against accum 256 over the three sample captures at 160x120, CoC 8 and 32 px
-#: (sharp below a CoC of 1 px): 2 / 4 / 6 / 8 / 11 / 16 / 32 CoCs 27.5 / 28.6 / 29.1 / 30.6 / 29.9 /
-#: 29.2 / 29.2 dB (shallower slabs stack veils again, deeper ones sum surfaces that hide one
-#: another). Chosen on those very scenes: a measured default, not a law.
-ALPHA_SLAB_COCS = 8.0
+#: Blurred alpha views composite depth slabs (dofsplat.pipeline.alpha_slabs): a slab is at
+#: most ALPHA_SLAB_COCS CoC radii deep in scene units at its depth. Each is composited as its
+#: own pinhole image (its splats unblurred, "over" in order) spread by each pixel's CoC disc
+#: (alpha_slab_gather.frag), and the slabs composited "over". Measured against accum 128 on the
+#: three sample captures at 200x150 (largest CoC ~6 px), PSNR 3DGS / 2DGS / .splat: 8 CoCs
+#: 37.4 / 39.7 / 37.4 dB, 16: 40.3 / 40.7 / 39.5, 32: 41.6 / 41.4 / 43.5, 64: 43.6 / 43.9 /
+#: 46.3, one slab a side of the focus plane 43.6 / 43.9 / 46.6 (every cut through a surface is
+#: a seam; postfilter 35.8 / 39.2 / 38.9). The gap rule below keeps surfaces apart.
+ALPHA_SLAB_COCS = 64.0
+#: ... and a slab ends where the sorted centre depths jump by more than this many CoC radii:
+#: a gathered slab cannot show what its nearer surface hides of its farther one from the lens
+#: centre, slabs composited "over" can. scenes/partial_occlusion.toml as flat-Gaussian
+#: captures at 160x120 focused at 0.5 (card and wall both behind the focus plane): 43.1 dB with
+#: the gap cut (1 or 2 CoCs), 27.7 without at 16 CoCs and deeper (postfilter 36.4); focused at
+#: 8 (both in front): 35.8 against 25.5 for one slab a side (postfilter 28.0). The captures'
+#: figures above are the same with and without it.
+ALPHA_SLAB_GAP_COCS = 1.0
 #: ... splats whose CoC radius is below this many typical unblurred footprint sigmas of the
 #: view (dofsplat.pipeline.typical_footprint_px) are composited one by one, exactly as in the
-#: pinhole view: their blur lowers their peak opacity by at most about a third, so they are
-#: not veils, and summing them would average colour edges that 3DGS's "over" keeps (and the
-#: slabs, whose depth shrinks with the CoC, stay few). In footprints, not pixels, because
-#: that is what makes a blurred splat a veil: a CoC threshold of 2 px measured best at
-#: 160x120, 4 px at 320x240 (typical footprints ~1.4 and ~2.8 px).
-ALPHA_SHARP_FOOTPRINTS = 1.5
-#: Texture unit of a slab's pinhole coverage sums in the slab's blurred pass (past the peel
-#: mask's tiles: splat_quad.vert declares that sampler in every program that draws quads).
-ALPHA_SLAB_COVERAGE_UNIT = 11
-#: ... and the previous slab's, at a seam (a slab right behind another one): the share of a
-#: splat the previous slab leaves uncovered in the pinhole view at its centre is beside it,
-#: added to it, not composited "over" it (alpha_slab_sums.frag, alpha_slab_resolve.frag). Why:
-#: a surface crossing a cut is two slabs side by side, which "over" gave streaks along a
-#: receding floor. Measured (tools/alpha_blur_variants.py, the three sample captures, 8 / 32 px;
-#: "over" at every seam before): 320x240 +0.3 to +0.8 / +2.0 to +4.0 dB (better at each of 24
-#: cuts moved by 1/4-3/4 slab), 160x120 +0.7 to +1.6 / -0.2 to +0.4 dB; a rule from the
-#: coverages alone (added where they sum to about 1, "over" where to about 2) measured less
-#: (160x120 .splat 32 px -2.0 dB: a sphere's near and far halves, each covering part of its
-#: blurred rim, were added).
-ALPHA_PREVIOUS_COVERAGE_UNIT = 12
+#: pinhole view, CoC-widened: around the focus plane, where a slab's CoC-radius depth would
+#: be a sliver. 0.5 against 1.5 (chosen for the slabs of summed splats before the gather):
+#: 3DGS sample at 200x150, 8-CoC slabs, 37.4 against 33.9 dB (1.0: 35.5, 0.25: 37.3); at 1.5 a
+#: slightly blurred sphere stayed "sharp", its veils' rim too steep.
+ALPHA_SHARP_FOOTPRINTS = 0.5
 
 # --- Level of detail -------------------------------------------------------------------------
 #: A coarse node is drawn where its projected LOD blur variance is at most this fraction of the
@@ -332,6 +325,10 @@ POSTFILTER_MAX_RADIUS_PX = 64.0
 #: weight inside R - 0.5, none beyond R + 0.5) a 0.5 px disc covers exactly its own pixel, so an
 #: in-focus pixel (and a pinhole lens) passes through the gather unchanged.
 POSTFILTER_MIN_RADIUS_PX = 0.5
+#: Radius step (px) of the table of a soft CoC disc's lattice area (dofsplat.disc_gather): 1/64
+#: px keeps the linear interpolation within 0.5 % of the exact sum (where a kink of the sum at
+#: a small radius falls between two entries), 0.07 % above 3 px (4065 float32 texels).
+DISC_AREA_STEP = 1.0 / 64.0
 
 GLSL_DEFINES: dict[str, float | int] = {
     "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
@@ -371,6 +368,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "SH_TABLE_WIDTH": SH_TABLE_WIDTH,
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
     "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,
+    "DISC_AREA_STEP": DISC_AREA_STEP,
 }
 # The spherical-harmonic basis of captures (dofsplat.captures.sh) and the sRGB decode
 # (dofsplat.colour), defined there: splat.vert evaluates capture colours with them.

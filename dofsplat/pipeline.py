@@ -8,10 +8,13 @@ import numpy as np
 from dofsplat.constants import (
     ALPHA_SHARP_FOOTPRINTS,
     ALPHA_SLAB_COCS,
+    ALPHA_SLAB_GAP_COCS,
     DEFAULT_LAYER_CAP,
     LENS_VISIBILITY_FOOTPRINT_PX,
     OPAQUE_BLURRED_LAYERS,
     PINHOLE_LAYERS,
+    POSTFILTER_MAX_RADIUS_PX,
+    POSTFILTER_MIN_RADIUS_PX,
 )
 from dofsplat.lod import node_levels, select_nodes
 from dofsplat.scene import Model, Scene
@@ -146,11 +149,22 @@ def _view_depths(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.nda
 class AlphaSlabs:
     """How a blurred alpha view composites its sorted draw list: as segments of consecutive
     entries, ``starts[i]`` to ``starts[i + 1]`` (the last ends at the list's end). A segment
-    with ``summed[i]`` is one depth slab, its splats summed before it is composited; otherwise
-    a run of sharp splats, each composited "over" on its own."""
+    with ``summed[i]`` is one depth slab, composited as one pinhole image blurred by its CoC
+    discs; otherwise a run of sharp splats, each composited "over" on its own.
+    ``coc_px_max[i]``: the largest CoC radius (px) of the segment's splats, the reach of a
+    slab's gather (POSTFILTER_MIN_RADIUS_PX to POSTFILTER_MAX_RADIUS_PX)."""
 
     starts: np.ndarray  # int64, ascending, from 0
     summed: np.ndarray  # bool, one per segment
+    coc_px_max: np.ndarray  # float64, one per segment
+
+    @property
+    def guard_px(self) -> int:
+        """The band (px, each side) by which a slab's pinhole image extends past the viewport:
+        the reach of the largest slab's discs, so that what lies just outside the frame blurs
+        into it as the lens has it (0 without slabs)."""
+        reach = self.coc_px_max[self.summed]
+        return int(np.ceil(reach.max() + 0.5)) if len(reach) else 0
 
     def segments(self, total: int) -> list[tuple[int, int, bool]]:
         """(first, count, summed) of each segment of a list of ``total`` entries."""
@@ -183,12 +197,16 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
 
     Why: CoC-widened splats with lowered peaks are veils, and veils of one surface composited
     "over" one another give a coverage 1 - exp(-sum alpha) and a colour weighted towards the
-    first in the order, where the lens average shows the surface's pinhole coverage, blurred.
-    Splats within ALPHA_SLAB_COCS CoC radii (scene units) in depth are summed instead (the GL
-    pass and its twin normalise them, dofsplat.reference.alpha). The slab boundaries are where
+    first in the order, where the lens average shows the surface's pinhole image, blurred.
+    Splats within ALPHA_SLAB_COCS CoC radii (scene units) in depth are therefore composited
+    as one pinhole image, which is then blurred by each pixel's CoC disc (the GL pass and its
+    twin, dofsplat.reference.alpha). The slab boundaries are where
     g(z) = the integral of dz / (ALPHA_SLAB_COCS a |1 - z/P|) (a the aperture radius, the CoC
     radius in scene units a |1 - z/P|) passes an integer: every slab is ALPHA_SLAB_COCS CoC radii
-    deep at its depth, and the cut is a pure function of depth (no greedy scan). Splats whose
+    deep at its depth, and the cut is a pure function of depth (no greedy scan); a slab also
+    ends where the sorted depths jump by more than ALPHA_SLAB_GAP_COCS CoC radii (two surfaces
+    apart in depth: the gathered pinhole image of one slab cannot show what its nearer surface
+    hides of its farther one, composited "over" they can). Splats whose
     CoC radius is below ALPHA_SHARP_FOOTPRINTS typical footprints (typical_footprint_px();
     around the focus plane) form runs of sharp splats. ``cut_phase`` (in slabs, [0, 1)) moves
     every cut by that fraction of a slab: the renderer cuts at 0; tools/alpha_blur_variants.py
@@ -208,12 +226,23 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
         else:
             g = depth.copy()  # focused at infinity: the CoC is a in scene units everywhere
     g = np.where(sharp, 0.0, g / (ALPHA_SLAB_COCS * max(aperture, 1e-300)))
-    # A new segment where the slab, the side of the focus plane or the sharpness changes:
-    # consecutive sharp splats form one run.
+    # A new segment where the slab, the side of the focus plane or the sharpness changes
+    # (consecutive sharp splats form one run) ...
     cell = np.floor(g + cut_phase)
     if len(order) == 0:
-        return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool))
+        return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(0))
     side = np.where(sharp, 2, near_side)  # a sharp run goes on across the focus plane
-    change = np.r_[True, (cell[1:] != cell[:-1]) | (side[1:] != side[:-1])]
+    # ... or where the sorted depths jump by more than ALPHA_SLAB_GAP_COCS CoC radii: a gap
+    # between two surfaces, the nearer hiding part of the farther one from the lens centre.
+    gap = np.diff(g) * ALPHA_SLAB_COCS > ALPHA_SLAB_GAP_COCS
+    change = np.r_[True, (cell[1:] != cell[:-1]) | (side[1:] != side[:-1]) | (gap & ~sharp[1:])]
     starts = np.flatnonzero(change)
-    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts])
+    coc_px_max = np.clip(np.maximum.reduceat(coc_px, starts), POSTFILTER_MIN_RADIUS_PX,
+                         POSTFILTER_MAX_RADIUS_PX)
+    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts], coc_px_max)
+
+
+def guard_banded(view: View, guard_px: int) -> View:
+    """The view with ``guard_px`` more pixels on each side at the same focal length (the
+    principal point stays the image centre, so pixel (x, y) of the view is (x + g, y + g))."""
+    return replace(view, width=view.width + 2 * guard_px, height=view.height + 2 * guard_px)

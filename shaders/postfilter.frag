@@ -14,15 +14,11 @@
 // The tile window only bounds the loop (no CPU read-back, small loops where the image is sharp);
 // a neighbour outside it cannot reach the pixel, so the result is that of a global window.
 
+#include "disc_gather.glsl"
+
 const float PI = 3.14159265358979;
 
 layout(location = 0) out vec4 out_value;
-
-// Weight of a disc of radius r at distance `dist` of its centre: 1 inside r - 1/2, 0 beyond
-// r + 1/2, linear in between (a soft 1-px edge, so the blur does not alias as r varies).
-float disc_cover(float dist, float r) {
-    return clamp(r + 0.5 - dist, 0.0, 1.0);
-}
 
 // The pixel-lattice area of that disc: pi r^2 plus the constant that makes the smallest disc
 // (r = POSTFILTER_MIN_RADIUS_PX = 1/2, the pixel itself) weigh exactly 1; within 4 % of the

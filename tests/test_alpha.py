@@ -30,6 +30,7 @@ from dofsplat.constants import (
     ALPHA_MAX,
     ALPHA_SHARP_FOOTPRINTS,
     ALPHA_SLAB_COCS,
+    ALPHA_SLAB_GAP_COCS,
     DEFAULT_PREFILTER_VARIANCE,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
@@ -221,7 +222,9 @@ def test_flat_gaussians_match_surfels(renderer):
 def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
     """A blurred view's segments partition its sorted list; a slab holds splats of CoC radius
     ALPHA_SHARP_FOOTPRINTS typical footprints and more, at most ALPHA_SLAB_COCS of their
-    largest CoC radius (scene units) apart in depth; sharp splats are runs of their own."""
+    largest CoC radius (scene units) apart in depth, with no jump of more than
+    ALPHA_SLAB_GAP_COCS CoC radii between consecutive ones; sharp splats are runs of their own.
+    Each segment's gather reach is its largest CoC radius, within the guard band."""
     lens = {"aperture_radius": 0.3, "focus_distance": focus}
     scene = make_scene({"camera": CAMERA, "lens": lens, "model": [{"file": str(captures["3dgs"])}]})
     splat_set = scene_splats(scene)
@@ -238,14 +241,18 @@ def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
     sharp = screen.coc_radius_px < ALPHA_SHARP_FOOTPRINTS * footprint
     assert 0 < sharp.sum() < len(order) if focus < math.inf else not sharp.any()
     summed = 0
-    for first, count, is_slab in segments:
+    for index, (first, count, is_slab) in enumerate(segments):
         part = slice(first, first + count)
         assert np.all(sharp[part] != is_slab)
         if is_slab:
             summed += 1
             depth = screen.view_depth[part]
             assert depth[-1] - depth[0] <= ALPHA_SLAB_COCS * coc_scene[part].max() * (1 + 1e-9)
-    assert summed >= 2
+            assert np.all(np.diff(depth) <= ALPHA_SLAB_GAP_COCS * coc_scene[part].max())
+            reach = np.clip(screen.coc_radius_px[part].max(), 0.5, 64.0)
+            assert slabs.coc_px_max[index] == pytest.approx(reach, rel=1e-4)
+            assert reach + 0.5 <= slabs.guard_px
+    assert summed >= (2 if focus < math.inf else 1)  # a side of the focus plane each
     ids = slabs.slab_of(len(order))
     assert np.array_equal(ids < 0, sharp)
     empty = alpha_slabs(splat_set, order[:0], view)  # nothing in view: no segment
@@ -268,10 +275,11 @@ def test_blurred_view_of_nothing(renderer, captures):
 def test_blurred_edge_over_a_background_beats_postfilter(renderer):
     """scenes/partial_occlusion.toml with both planes as flat-Gaussian captures, at 160x120:
     the blurred card's edge over the sharp wall, where the wall must show through. The fast
-    method (depth slabs, coverage-weighted) against accum 256, over the image and over the band
-    where the card alone covers 5-95 % of a pixel, beats postfilter, which has no colour for the
-    wall behind the card. Measured: 38.4 against 27.3 dB, band 32.9 against 20.0 dB (the global
-    "over" order of the veils before the slabs: 24.8 and 18.2 dB)."""
+    method (depth slabs, each its pinhole image gathered by its CoC discs) against accum 256,
+    over the image and over the band where the card alone covers 5-95 % of a pixel, beats
+    postfilter, which has no colour for the wall behind the card. Measured: 52.9 against 27.3
+    dB, band 59.1 against 20.0 dB (the slabs of summed blurred splats before: 38.4 and 32.9;
+    the global "over" order of the veils before them: 24.8 and 18.2 dB)."""
     from dofsplat.scene.config import load_scene
 
     surfels = apply_overrides(load_scene(REPO / "scenes" / "partial_occlusion.toml"),
@@ -285,20 +293,23 @@ def test_blurred_edge_over_a_background_beats_postfilter(renderer):
     assert band.sum() > 300
     truth = accum_truth(renderer, scene, 256)
     fast, post = renderer.render(scene), renderer.render(scene, method="postfilter")
-    assert psnr(fast, truth) > psnr(post, truth) + 6.0
-    assert psnr(fast, truth, band) > psnr(post, truth, band) + 6.0
+    assert psnr(fast, truth) > psnr(post, truth) + 15.0
+    assert psnr(fast, truth, band) > psnr(post, truth, band) + 15.0
 
 
 def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
     """A one-colour floor of flat Gaussians receding from the camera, blurred (focused far
-    behind it): it crosses several slab cuts, each two slabs covering parts of the pixels along
-    it. The seam rule (alpha_slab_resolve.frag: a slab's share beside the previous one added to
-    it) keeps it opaque where accum 64 has it opaque, on the GPU and in the twin, but for a few
-    pixels at one cut (splats overlapping across it count as behind); composited "over" at the
-    seams (the rule off in the twin), it dips along every cut in streaks. Measured: below 0.97
-    at 3.0 % of those pixels, min 0.91, against 43 % and 0.80 with "over"."""
+    behind it), cut into slabs of 8 CoC radii: it crosses several cuts, each two slabs side by
+    side. The seam rule (alpha_slab_resolve.frag: a slab's share beside the previous one added
+    to it) keeps it opaque where accum 64 has it opaque, on the GPU and in the twin;
+    composited "over" at the seams (the rule off in the twin), it dips along every cut in
+    streaks. Measured: min 0.99 and no pixel below 0.97, against min 0.87 and 30 % below 0.97
+    with "over"."""
+    import dofsplat.pipeline
     import dofsplat.reference.alpha
 
+    # Slabs of 8 CoC radii, so that the floor crosses several cuts.
+    monkeypatch.setattr(dofsplat.pipeline, "ALPHA_SLAB_COCS", 8.0)
     camera = Camera(position=(0.0, 0.5, 1.2), look_at=(0.0, 0.0, -0.5), fov_y=40.0,
                     width=96, height=72)
     plane = shapes.make_shape("plane", size=(2.4, 4.0), spacing=0.02, color=(0.8, 0.3, 0.2))
@@ -311,13 +322,14 @@ def test_receding_floor_has_no_seam_streaks(renderer, monkeypatch):
     opaque = accum_truth(renderer, scene, 64)[..., 3] > 0.999
     assert opaque.sum() > 2000
     gpu = renderer.render(scene)
-    np.testing.assert_allclose(gpu, render_reference(scene), atol=1e-3)
+    # float32 sums of up to ~13000 gather taps (the near floor's 64 px reach) on the GPU
+    np.testing.assert_allclose(gpu, render_reference(scene), atol=2e-3)
     coverage = gpu[..., 3][opaque]
-    assert coverage.min() > 0.88 and (coverage < 0.97).mean() < 0.05
+    assert coverage.min() > 0.98
     monkeypatch.setattr(dofsplat.reference.alpha, "_seam_alpha",
                         lambda pixel, slab, a, beside: a)
     over = render_reference(scene)[..., 3][opaque]
-    assert over.min() < 0.85 and (over < 0.97).mean() > 0.3
+    assert over.min() < 0.9 and (over < 0.97).mean() > 0.2
 
 
 def test_alpha_view_stages(captures):

@@ -5,15 +5,12 @@ from dataclasses import dataclass
 
 import moderngl
 
-from dofsplat.constants import (
-    ALPHA_PREVIOUS_COVERAGE_UNIT,
-    ALPHA_SLAB_COVERAGE_UNIT,
-    DISC_PROFILE_UNIT,
-)
+from dofsplat.constants import DISC_PROFILE_UNIT
+from dofsplat.disc_gather import lattice_area_table
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.passes import QUAD_STAGES, SetupPass, SetupSpan, view_uniforms
 from dofsplat.gl.shaders import load_program, set_uniforms
-from dofsplat.pipeline import AlphaSlabs, pinhole_of
+from dofsplat.pipeline import AlphaSlabs, guard_banded, pinhole_of
 from dofsplat.screen_splats import DEFAULT_MATERIAL
 from dofsplat.view import View
 
@@ -45,20 +42,22 @@ class AlphaTarget:
 
 @dataclass
 class SlabTargets:
-    """A depth slab's scratch targets (RGBA32F): its pinhole coverage sums (alpha, log(1 -
-    alpha)) and its blurred sums (w c, w) and (w z, w t, 0, 0). Two coverage and two colour
-    sums, used by turns: a slab's blurred pass reads the previous slab's coverage and its
-    resolve the previous slab's colour sums (its seam, alpha_slab_resolve.frag)."""
+    """A depth slab's scratch targets (RGBA32F): its pinhole image over the guard band,
+    (sum T alpha c, A) and (sum T alpha z, 0, 0, A), and at the view's size its gathered sums
+    (w C, w A) and (w A z, w A t, 0, 0). Two of the pinhole images and two colour sums, used
+    by turns: a slab's gather reads the previous slab's pinhole coverage and its resolve the
+    previous slab's colour sums (its seam, alpha_slab_resolve.frag)."""
 
-    coverages: tuple[moderngl.Texture, moderngl.Texture]
-    coverage_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
+    pinhole_colors: tuple[moderngl.Texture, moderngl.Texture]
+    pinhole_depths: tuple[moderngl.Texture, moderngl.Texture]
+    pinhole_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
     colors: tuple[moderngl.Texture, moderngl.Texture]
     depth: moderngl.Texture
     sums_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
 
     def release(self) -> None:
-        for obj in (*self.coverage_fbos, *self.sums_fbos, *self.coverages, *self.colors,
-                    self.depth):
+        for obj in (*self.pinhole_fbos, *self.sums_fbos, *self.pinhole_colors,
+                    *self.pinhole_depths, *self.colors, self.depth):
             obj.release()
 
 
@@ -69,26 +68,29 @@ class AlphaPass:
     (rgb += (1 - A) background, A kept). Without slabs (a pinhole view) one draw composites every
     splat in order (GL blends in primitive order). A blurred view goes segment by segment
     (dofsplat.pipeline.alpha_slabs): a run of sharp splats is drawn the same way; a depth slab
-    is drawn twice into scratch targets, unblurred (alpha_slab_coverage.frag: its own pinhole
-    coverage) and blurred (alpha_slab_sums.frag: alpha weighted by that coverage per unit
-    alpha), and its normalised sums composited as one (alpha_slab_resolve.frag; right behind
-    another slab, the share of it beside that one in the pinhole view added to it, not
-    composited "over" it: its seam)."""
+    is drawn unblurred, the same way, into a guard-banded scratch image (its own pinhole
+    image), which alpha_slab_gather.frag spreads by each pixel's CoC disc; the gathered sums
+    are composited as one (alpha_slab_resolve.frag; right behind another slab, the share of it
+    beside that one in the pinhole view added to it, not composited "over" it: its seam)."""
 
     def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
         self.ctx = ctx
         self.disc_profile = disc_profile
-        self.program, self.coverage_program, self.sums_program = (
-            load_program(ctx, fragment=f"{name}.frag", **QUAD_STAGES)
-            for name in ("alpha_composite", "alpha_slab_coverage", "alpha_slab_sums"))
-        self.resolve = load_program(ctx, vertex="fullscreen.vert",
-                                    fragment="alpha_slab_resolve.frag")
-        self.resolve_vao = ctx.vertex_array(self.resolve, [])
-        self.background = load_program(ctx, vertex="fullscreen.vert",
-                                       fragment="alpha_background.frag")
-        self.background_vao = ctx.vertex_array(self.background, [])
+        self.program = load_program(ctx, fragment="alpha_composite.frag", **QUAD_STAGES)
+        self.gather, self.resolve, self.background = (
+            load_program(ctx, vertex="fullscreen.vert", fragment=f"{name}.frag")
+            for name in ("alpha_slab_gather", "alpha_slab_resolve", "alpha_background"))
+        self.gather_vao, self.resolve_vao, self.background_vao = (
+            ctx.vertex_array(program, []) for program in (self.gather, self.resolve,
+                                                          self.background))
+        table = lattice_area_table()
+        self.lattice_area = ctx.texture((len(table), 1), 1, table.tobytes(), dtype="f4")
+        self.lattice_area.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        set_uniforms(self.gather, {"pinhole_color": 0, "pinhole_depth": 1, "previous_color": 2,
+                                   "lattice_area_table": 3})
+        set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2})
         self._targets: dict[tuple[int, int], AlphaTarget] = {}
-        self._slab_targets: dict[tuple[int, int], SlabTargets] = {}
+        self._slab_targets: dict[tuple[int, int, int], SlabTargets] = {}
 
     def _texture(self, size: tuple[int, int]) -> moderngl.Texture:
         tex = self.ctx.texture(size, 4, dtype="f4")
@@ -101,14 +103,19 @@ class AlphaPass:
             self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
         return self._targets[size]
 
-    def _slab_target(self, size: tuple[int, int]) -> SlabTargets:
-        if size not in self._slab_targets:
-            depth, *pairs = (self._texture(size) for _ in range(5))
-            coverages, colors = (pairs[0], pairs[1]), (pairs[2], pairs[3])
-            self._slab_targets[size] = SlabTargets(
-                coverages, tuple(self.ctx.framebuffer([c]) for c in coverages), colors, depth,
-                tuple(self.ctx.framebuffer([c, depth]) for c in colors))
-        return self._slab_targets[size]
+    def _slab_target(self, size: tuple[int, int], guard_px: int) -> SlabTargets:
+        key = (*size, guard_px)
+        if key not in self._slab_targets:
+            banded = (size[0] + 2 * guard_px, size[1] + 2 * guard_px)
+            pinhole_colors = (self._texture(banded), self._texture(banded))
+            pinhole_depths = (self._texture(banded), self._texture(banded))
+            colors, depth = (self._texture(size), self._texture(size)), self._texture(size)
+            self._slab_targets[key] = SlabTargets(
+                pinhole_colors, pinhole_depths,
+                tuple(self.ctx.framebuffer([c, d])
+                      for c, d in zip(pinhole_colors, pinhole_depths, strict=True)),
+                colors, depth, tuple(self.ctx.framebuffer([c, depth]) for c in colors))
+        return self._slab_targets[key]
 
     def run(self, setup: SetupPass, geometry: SplatGeometry, view: View, count: int,
             background, slabs: AlphaSlabs | None = None) -> AlphaTarget:
@@ -121,51 +128,58 @@ class AlphaPass:
         target.fbo.use()
         target.fbo.clear(0.0, 0.0, 0.0, 0.0)
         ctx.disable(moderngl.DEPTH_TEST)
-        ctx.enable(moderngl.BLEND)
         ctx.blend_equation = moderngl.FUNC_ADD
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
-        frame_values = {**view_uniforms(view), "disc_profile_table": DISC_PROFILE_UNIT,
-                        "slab_coverage": ALPHA_SLAB_COVERAGE_UNIT,
-                        "previous_coverage": ALPHA_PREVIOUS_COVERAGE_UNIT}
-        # A slab's pinhole pass: the same splats set up without CoC blur (peak opacity, sharp
-        # kernel).
-        pinhole = pinhole_of(view)
+        frame_values = {**view_uniforms(view), "disc_profile_table": DISC_PROFILE_UNIT}
         segments = [(0, count, False)] if slabs is None else slabs.segments(count)
-        turn, after_slab = 0, False  # the colour sums this slab takes; the segment before it
-        for first, n, summed in segments:
-            if n == 0:
-                continue
+        if slabs is not None:
+            # A slab's pinhole image: the same splats set up without CoC blur (peak opacity,
+            # sharp kernel), over the band its discs reach the view from.
+            guard = slabs.guard_px
+            banded = guard_banded(pinhole_of(view), guard)
+            banded_values = {**view_uniforms(banded), "disc_profile_table": DISC_PROFILE_UNIT}
+            scratch = self._slab_target(size, guard)
+            set_uniforms(self.gather, {"guard_px": guard,
+                                       "coc_per_inverse_depth": view.coc_per_inverse_depth,
+                                       "inverse_focus": view.inverse_focus})
+        turn, after_slab = 0, False  # the scratch this slab takes; the segment before it
+        for index, (first, n, summed) in enumerate(segments):
             span = [SetupSpan(first, n, DEFAULT_MATERIAL)]  # captures: no facing, no shading
             if not summed:
                 after_slab = False
                 setup.run(geometry, view, span)
                 target.fbo.use()
+                ctx.enable(moderngl.BLEND)
                 ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
                 setup.draw_quads(self.program, frame_values)
                 continue
-            scratch = self._slab_target(size)
-            ctx.blend_func = moderngl.ONE, moderngl.ONE
-            setup.run(geometry, pinhole, span)
-            scratch.coverage_fbos[turn].use()
-            scratch.coverage_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
-            setup.draw_quads(self.coverage_program, frame_values)
-            setup.run(geometry, view, span)
+            setup.run(geometry, banded, span)
+            scratch.pinhole_fbos[turn].use()
+            scratch.pinhole_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
+            setup.draw_quads(self.program, banded_values)
+            ctx.disable(moderngl.BLEND)
             scratch.sums_fbos[turn].use()
-            scratch.sums_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
-            scratch.coverages[turn].use(location=ALPHA_SLAB_COVERAGE_UNIT)
-            scratch.coverages[1 - turn].use(location=ALPHA_PREVIOUS_COVERAGE_UNIT)
-            setup.draw_quads(self.sums_program, {**frame_values, "after_slab": after_slab})
+            scratch.pinhole_colors[turn].use(location=0)
+            scratch.pinhole_depths[turn].use(location=1)
+            scratch.pinhole_colors[1 - turn].use(location=2)
+            self.lattice_area.use(location=3)
+            set_uniforms(self.gather, {"after_slab": after_slab,
+                                       "reach_px": float(slabs.coc_px_max[index])})
+            self.gather_vao.render(moderngl.TRIANGLES, vertices=3)
             target.fbo.use()
+            ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
             scratch.colors[turn].use(location=0)
             scratch.depth.use(location=1)
             scratch.colors[1 - turn].use(location=2)
-            set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2,
-                                        "after_slab": after_slab})
+            set_uniforms(self.resolve, {"after_slab": after_slab})
             self.resolve_vao.render(moderngl.TRIANGLES, vertices=3)
             turn, after_slab = 1 - turn, True
         target.fbo.use()
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
+        ctx.enable(moderngl.BLEND)
         ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
         set_uniforms(self.background, {"background": tuple(float(c) for c in background)})
         self.background_vao.render(moderngl.TRIANGLES, vertices=3)

@@ -40,10 +40,12 @@ ACCUM_SUM_BYTES = 32
 #: Alpha compositing's two RGBA32F targets (colour and opacity; the opacity-weighted depth), in
 #: place of the layers (dofsplat.gl.alpha.AlphaTarget).
 ALPHA_TARGET_BYTES = 16 + 16
-#: ... and under "splat" (a blurred view's depth slabs) the slab's five RGBA32F scratch
-#: targets: its pinhole coverage sums and its blurred colour sums (two of each, by turns: a
-#: slab reads the previous one's at its seam) and depth sums (dofsplat.gl.alpha.SlabTargets).
-ALPHA_SLAB_BYTES = 5 * 16
+#: ... and under "splat" (a blurred view's depth slabs) the slab's seven RGBA32F scratch
+#: targets: its pinhole image's colour and depth and its gathered colour sums (two of each, by
+#: turns: a slab reads the previous one's at its seam) and depth sums
+#: (dofsplat.gl.alpha.SlabTargets). The pinhole images' guard band (the largest CoC radius
+#: on each side) adds to the first four; counted at the frame's size here.
+ALPHA_SLAB_BYTES = 7 * 16
 MEMINFO = Path("/proc/meminfo")
 
 

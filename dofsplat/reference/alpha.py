@@ -10,19 +10,21 @@ splats in that order with front-to-back "under" blending of premultiplied colour
 the same sums up to float32.
 
 A blurred view composites by the segments of ``dofsplat.pipeline.alpha_slabs``: sharp splats
-one by one as above; the splats of a depth slab summed per pixel, each fragment weighted
-w = α·γ (γ: the slab's own pinhole coverage per unit α at the splat's centre pixel), into one
-entry of colour Σ w c / Σ w and opacity a = min(Σ w, ALPHA_MAX), composited "over" in the
-slab's place, except at a seam: right behind the previous slab's entry (coverage p) at the
-pixel, the share of it beside that slab in the pinhole view (each splat's weight times t, the
-previous slab's pinhole transmittance at its centre) is added to p and the rest composited
-"over" it, in all at most ALPHA_MAX (alpha_slab_resolve.frag).
+one by one as above; a depth slab as one entry per pixel: its own pinhole image (its splats
+unblurred, composited "over" in order, over a guard band around the viewport:
+slab_pinhole_image) spread by each pixel's soft CoC disc of its mean depth, energy kept
+(slab_gather; dofsplat.disc_gather), of colour Σ w C / Σ w A and opacity min(Σ w A,
+ALPHA_MAX), composited "over" in the slab's place, except at a seam: right behind the previous
+slab's entry (coverage p) at the pixel, the share of it beside that slab in the pinhole view
+(each pinhole pixel's coverage times the previous slab's pinhole transmittance there) is added
+to p and the rest composited "over" it, in all at most ALPHA_MAX (alpha_slab_resolve.frag).
 """
 
 import numpy as np
 
-from dofsplat.constants import ALPHA_MAX
-from dofsplat.pipeline import AlphaSlabs
+from dofsplat.constants import ALPHA_MAX, POSTFILTER_MAX_RADIUS_PX, POSTFILTER_MIN_RADIUS_PX
+from dofsplat.disc_gather import disc_cover, lattice_area
+from dofsplat.pipeline import AlphaSlabs, guard_banded, pinhole_of
 from dofsplat.reference.passes import Fragments
 from dofsplat.screen_splats import ScreenSplats
 from dofsplat.view import View
@@ -32,42 +34,68 @@ def _fragment_alpha(frags: Fragments, screen: ScreenSplats) -> np.ndarray:
     return np.minimum(frags.weight * screen.opacity[frags.splat], ALPHA_MAX)
 
 
-def slab_coverage_weights(pinhole: Fragments, screen: ScreenSplats, slabs: AlphaSlabs,
-                          view: View) -> tuple[np.ndarray, np.ndarray]:
-    """Per splat of a slab, γ = (1 - Π(1 - α)) / Σ α of its slab's pinhole fragments at the
-    splat's centre pixel (clamped to the viewport; 1 where the sum is 0), and 1 for splats of
-    sharp runs; and t, the transmittance Π(1 - α) of the previous slab's pinhole fragments at
-    that pixel where the segment before the splat's is a slab (1 otherwise): twin of
-    alpha_slab_coverage.frag and the lookups in alpha_slab_sums.frag."""
-    n = view.width * view.height
-    slab = slabs.slab_of(len(screen.opacity))
-    alpha = _fragment_alpha(pinhole, screen)
-    in_slab = slab[pinhole.splat] >= 0
-    key = slab[pinhole.splat][in_slab] * n + pinhole.pixel[in_slab]
-    keys, inverse = np.unique(key, return_inverse=True)
-    sums = np.bincount(inverse, alpha[in_slab], minlength=len(keys))
-    log_keep = np.bincount(inverse, np.log1p(-alpha[in_slab]), minlength=len(keys))
-    gamma, beside = np.ones(len(slab)), np.ones(len(slab))
-    if len(keys) == 0:
-        return gamma, beside
-    centre = np.floor(screen.center_px).astype(np.int64)
-    x = np.clip(centre[:, 0], 0, view.width - 1)
-    y = np.clip(centre[:, 1], 0, view.height - 1)
+def _over_weights(pixel: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of entries ordered per pixel (front first): each one's T α (T the product of 1 - α of
+    the entries before it at its pixel, a running sum of logs restarted at each pixel;
+    α <= ALPHA_MAX < 1) and its log(1 - α)."""
+    log_keep = np.log1p(-alpha)
+    running = np.cumsum(log_keep)
+    first = np.flatnonzero(np.r_[True, pixel[1:] != pixel[:-1]][: len(pixel)])
+    start = np.repeat(running[first] - log_keep[first], np.diff(np.r_[first, len(pixel)]))
+    return np.exp(running - log_keep - start) * alpha, log_keep
 
-    def lookup(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        wanted = ids * n + y * view.width + x
-        at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
-        return at, (ids >= 0) & (keys[at] == wanted)
 
-    at, hit = lookup(slab)
-    hit &= sums[at] > 0.0
-    gamma[hit] = -np.expm1(log_keep[at[hit]]) / sums[at[hit]]
-    previous = np.where(slab >= 1, slab - 1, -1)
-    previous[previous >= 0] = np.where(slabs.summed[previous[previous >= 0]],
-                                       previous[previous >= 0], -1)
-    at, hit = lookup(previous)
-    beside[hit] = np.exp(log_keep[at[hit]])
-    return gamma, beside
+def slab_pinhole_image(pinhole: Fragments, screen: ScreenSplats, first: int, count: int,
+                       banded: View) -> tuple[np.ndarray, np.ndarray]:
+    """One slab's own pinhole image (twin of alpha_composite.frag drawing the slab's splats
+    unblurred into its scratch targets): the fragments of the ``count`` splats from row
+    ``first`` in the guard-banded pinhole view ``banded``, composited "over" in order.
+    Returns flat (n, 4) (Σ T α c, A) and (n,) Σ T α z, n the banded view's pixels."""
+    n = banded.width * banded.height
+    keep = (pinhole.splat >= first) & (pinhole.splat < first + count)
+    sequence = np.flatnonzero(keep)[np.argsort(pinhole.pixel[keep], kind="stable")]
+    pixel, splat = pinhole.pixel[sequence], pinhole.splat[sequence]
+    weight, log_keep = _over_weights(pixel, _fragment_alpha(pinhole, screen)[sequence])
+    color = np.zeros((n, 4))
+    for c in range(3):
+        color[:, c] = np.bincount(pixel, weight * screen.color[splat, c], minlength=n)
+    color[:, 3] = -np.expm1(np.bincount(pixel, log_keep, minlength=n))
+    depth = np.bincount(pixel, weight * screen.view_depth[splat], minlength=n).astype(np.float64)
+    return color, depth
+
+
+def slab_gather(color: np.ndarray, depth: np.ndarray, previous_coverage: np.ndarray | None,
+                view: View, guard_px: int, reach_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """A slab's pinhole image spread by its CoC discs (twin of alpha_slab_gather.frag): at each
+    pixel i of ``view``, the sum over the banded pixels j within ``reach_px`` (the slab's
+    largest CoC radius) of w = disc_cover(|i - j|, R_j) / lattice_area(R_j), R_j the CoC radius
+    of j's mean depth Σ T α z / A, times (C_j, A_j) and (A_j z_j, A_j t_j), t_j the previous
+    slab's pinhole transmittance at j (1 without ``previous_coverage``). ``color``, ``depth``
+    and ``previous_coverage`` are slab_pinhole_image()'s flat banded images. Returns flat (n, 4)
+    (Σ w C, Σ w A) and (n, 2) (Σ w A z, Σ w A t), n the view's pixels (GL orientation)."""
+    banded_w, banded_h = view.width + 2 * guard_px, view.height + 2 * guard_px
+    coverage = color[:, 3]
+    covered = coverage > 0.0
+    inverse_depth = np.zeros_like(coverage)
+    inverse_depth[covered] = coverage[covered] / depth[covered]
+    radius = np.clip(view.coc_per_inverse_depth * np.abs(inverse_depth - view.inverse_focus),
+                     POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX)
+    beside = np.ones_like(coverage) if previous_coverage is None else 1.0 - previous_coverage
+    fields = np.concatenate([color, (depth * covered)[:, None], (coverage * beside)[:, None]], 1)
+    fields = (fields / lattice_area(radius)[:, None]).reshape(banded_h, banded_w, 6)
+    radius = radius.reshape(banded_h, banded_w)
+    sums = np.zeros((view.height, view.width, 6))
+    k = int(np.ceil(reach_px + 0.5)) - 1
+    for dy in range(-k, k + 1):
+        for dx in range(-k, k + 1):
+            cover = disc_cover(np.hypot(dx, dy), radius)
+            if not cover.any():
+                continue
+            rows = slice(guard_px + dy, guard_px + dy + view.height)
+            cols = slice(guard_px + dx, guard_px + dx + view.width)
+            sums += (cover[..., None] * fields)[rows, cols]
+    sums = sums.reshape(-1, 6)
+    return sums[:, :4], sums[:, 4:]
 
 
 def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
@@ -75,32 +103,31 @@ def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
                          pinhole: Fragments | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The fragments of the splats composited front to back in their row order (the draw
     order) over ``background``; with ``slabs`` (a blurred view; ``pinhole``: the fragments of
-    the same rows set up without CoC), a depth slab's fragments as one entry per pixel.
-    Returns, in GL orientation, the image (H, W, 4): RGB and A = 1 - transmittance, and the
-    depth target (H, W, 4): (Σ T α z, 0, 0, A), z the splat's centre view depth (what the
-    postfilter reads)."""
+    the same rows set up without CoC in the view guard-banded by ``slabs.guard_px``), a depth
+    slab as one entry per pixel. Returns, in GL orientation, the image (H, W, 4): RGB and
+    A = 1 - transmittance, and the depth target (H, W, 4): (Σ T α z, 0, 0, A), z the splat's
+    centre view depth (what the postfilter reads)."""
     alpha = _fragment_alpha(frags, screen)
-    color = screen.color[frags.splat]
-    depth = screen.view_depth[frags.splat]
-    # Per pixel, front to back; rasterize() lists fragments splat by splat, so a stable sort
-    # by pixel keeps the draw order within each pixel.
-    sequence = np.argsort(frags.pixel, kind="stable")
-    pixel, alpha = frags.pixel[sequence], alpha[sequence]
-    color, depth = color[sequence], depth[sequence]
+    if slabs is None:
+        segment = np.zeros(len(screen.opacity), np.int64)
+        keep = np.ones(len(frags.pixel), bool)
+    else:
+        segment = np.searchsorted(slabs.starts, np.arange(len(screen.opacity)), "right") - 1
+        keep = slabs.slab_of(len(screen.opacity))[frags.splat] < 0  # sharp splats' fragments
+    rows = frags.splat[keep]
+    entries = {"pixel": [frags.pixel[keep]], "segment": [segment[rows]], "row": [rows],
+               "alpha": [alpha[keep]], "color": [screen.color[rows]],
+               "depth": [screen.view_depth[rows]], "beside": [np.ones(len(rows))],
+               "slab": [np.full(len(rows), -1)]}
     if slabs is not None:
-        slab = slabs.slab_of(len(screen.opacity))
-        gamma, beside = slab_coverage_weights(pinhole, screen, slabs, view)
-        row = frags.splat[sequence]
-        pixel, entry_slab, alpha, beside_share, color, depth = _sum_slabs(
-            pixel, slab[row], alpha * gamma[row], beside[row], color, depth)
-        alpha = _seam_alpha(pixel, entry_slab, alpha, beside_share)
-    # Transmittance in front of each entry: the product of (1 - alpha) of the entries before
-    # it at its pixel, as a running sum of logs restarted at each pixel (alpha <= ALPHA_MAX < 1).
-    log_keep = np.log1p(-alpha)
-    running = np.cumsum(log_keep)
-    first = np.flatnonzero(np.r_[True, pixel[1:] != pixel[:-1]][: len(pixel)])
-    start = np.repeat(running[first] - log_keep[first], np.diff(np.r_[first, len(pixel)]))
-    weight = np.exp(running - log_keep - start) * alpha  # T α
+        _slab_entries(entries, pinhole, screen, slabs, view)
+    columns = {key: np.concatenate(parts) for key, parts in entries.items()}
+    # Per pixel, front to back: by segment, and within a sharp run by the draw order.
+    sequence = np.lexsort((columns["row"], columns["segment"], columns["pixel"]))
+    pixel, slab, alpha, beside, color, depth = (
+        columns[key][sequence] for key in ("pixel", "slab", "alpha", "beside", "color", "depth"))
+    alpha = _seam_alpha(pixel, slab, alpha, beside)
+    weight, log_keep = _over_weights(pixel, alpha)
     n = view.width * view.height
     # (float64 sums even with no fragment at all, where bincount gives integers)
     rgb = np.stack([np.bincount(pixel, weight * color[:, c], minlength=n) for c in range(3)],
@@ -115,25 +142,34 @@ def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
     return image.reshape(shape), depth_target.reshape(shape)
 
 
-def _sum_slabs(pixel: np.ndarray, slab: np.ndarray, w: np.ndarray, beside: np.ndarray,
-               color: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Fragments ordered per pixel (draw order within it) -> entries: a sharp splat's fragment
-    (slab -1) stays one entry with its alpha (w, γ = 1 there), the run of fragments of one slab
-    at a pixel becomes one entry (min(Σ w, ALPHA_MAX), Σ w c / Σ w, Σ w z / Σ w); with each
-    entry its slab and the share of it beside the previous slab, Σ w t / Σ w (t: ``beside``)."""
-    single = slab < 0
-    opens = np.r_[True, (pixel[1:] != pixel[:-1]) | (slab[1:] != slab[:-1])] | single
-    entry = np.cumsum(opens) - 1
-    count = int(entry[-1]) + 1 if len(entry) else 0
-    total = np.bincount(entry, w, minlength=count)
-    safe = np.maximum(total, 1e-300)[:, None]
-    summed_color = np.stack([np.bincount(entry, w * color[:, c], minlength=count)
-                             for c in range(3)], axis=1) / safe
-    summed_depth = np.bincount(entry, w * depth, minlength=count) / safe[:, 0]
-    beside_share = np.clip(np.bincount(entry, w * beside, minlength=count) / safe[:, 0], 0.0, 1.0)
-    keep = total > 0.0  # the resolve pass discards a pixel whose slab sums to 0
-    return (pixel[opens][keep], slab[opens][keep], np.minimum(total, ALPHA_MAX)[keep],
-            beside_share[keep], summed_color[keep], summed_depth[keep])
+def _slab_entries(entries: dict[str, list[np.ndarray]], pinhole: Fragments,
+                  screen: ScreenSplats, slabs: AlphaSlabs, view: View) -> None:
+    """Append each slab's entries (one per pixel its gather reaches; the resolve pass discards
+    a pixel whose slab sums to 0) to ``entries``: opacity min(Σ w A, ALPHA_MAX), colour
+    Σ w C / Σ w A, depth Σ w A z / Σ w A and the share beside the previous slab
+    Σ w A t / Σ w A (twin of alpha_slab_resolve.frag's inputs)."""
+    guard = slabs.guard_px
+    banded = guard_banded(pinhole_of(view), guard)
+    previous = None  # the previous segment's pinhole coverage where it is a slab
+    for index, (first, count, summed) in enumerate(slabs.segments(len(screen.opacity))):
+        if not summed:
+            previous = None
+            continue
+        color, depth = slab_pinhole_image(pinhole, screen, first, count, banded)
+        sums, depth_sums = slab_gather(color, depth, previous, view, guard,
+                                       float(slabs.coc_px_max[index]))
+        total = sums[:, 3]
+        pixels = np.flatnonzero(total > 0.0)
+        total = total[pixels]
+        entries["pixel"].append(pixels)
+        entries["segment"].append(np.full(len(pixels), index))
+        entries["row"].append(np.full(len(pixels), first))
+        entries["alpha"].append(np.minimum(total, ALPHA_MAX))
+        entries["color"].append(sums[pixels, :3] / total[:, None])
+        entries["depth"].append(depth_sums[pixels, 0] / total)
+        entries["beside"].append(np.clip(depth_sums[pixels, 1] / total, 0.0, 1.0))
+        entries["slab"].append(np.full(len(pixels), index))
+        previous = color[:, 3]
 
 
 def _seam_alpha(pixel: np.ndarray, slab: np.ndarray, coverage: np.ndarray,

@@ -19,14 +19,9 @@ from dofsplat.constants import (
     POSTFILTER_MAX_RADIUS_PX,
     POSTFILTER_MIN_RADIUS_PX,
 )
+from dofsplat.disc_gather import disc_cover
 from dofsplat.scene.camera import Lens
 from dofsplat.view import View
-
-
-def disc_cover(dist: float, radius: np.ndarray) -> np.ndarray:
-    """Weight of a CoC disc at distance ``dist`` from its centre: 1 inside radius - 1/2, 0
-    beyond radius + 1/2, linear between (the soft edge keeps the blur from aliasing)."""
-    return np.clip(radius + 0.5 - dist, 0.0, 1.0)
 
 
 def disc_area(radius: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from dofsplat.pipeline import (
     alpha_slabs,
     depth_order,
     draw_list,
+    guard_banded,
     layer_budget,
     method_views,
     pinhole_front_view,
@@ -92,8 +93,8 @@ def render_view(scene: Scene, splat_set: SplatSet, view: View) -> ReferenceView:
         slabs = pinhole_frags = None
         if view.blurred:
             slabs = alpha_slabs(splat_set, order, view)
-            # The same camera, so the same order.
-            pinhole = pinhole_of(view)
+            # The same camera, so the same order; over the slabs' guard band.
+            pinhole = guard_banded(pinhole_of(view), slabs.guard_px)
             pinhole_frags = rasterize(alpha_screen_splats(splat_set, pinhole, order), pinhole)
         image, depth = alpha_composite_pass(rasterize(screen, view), screen, view,
                                             np.asarray(scene.render.background), slabs,
