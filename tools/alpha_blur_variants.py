@@ -6,8 +6,8 @@ tools/bench_captures.py), and on scenes/partial_occlusion.toml with both planes 
 captures (its own lens; also over the band where the card's blurred edge lies over the wall),
 it prints the PSNR against "accum" with 256 lens samples of, on the GPU:
 
-- ``splat``: the fast method as built: depth slabs (dofsplat.pipeline.alpha_slabs), each summed
-  with its splats' alpha weighted by the slab's pinhole coverage per unit alpha;
+- ``splat``: the fast method as built: depth slabs (dofsplat.pipeline.alpha_slabs), each its
+  own pinhole image gathered by its CoC discs (dofsplat.reference.alpha.slab_gather);
 - ``global``: the fast method before the slabs, every CoC-widened splat composited "over" in
   one global depth order (the renderer with ALPHA_SHARP_FOOTPRINTS set to infinity here, so that
   every splat counts as sharp: one run, one draw);
