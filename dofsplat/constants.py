@@ -272,11 +272,12 @@ SH_TABLE_UNIT = 9
 #: Blurred alpha views composite depth slabs (dofsplat.pipeline.alpha_slabs): a slab is at
 #: most ALPHA_SLAB_COCS CoC radii deep in scene units at its depth. Each is composited as its
 #: own pinhole image (its splats unblurred, "over" in order) spread by each pixel's CoC disc
-#: (alpha_slab_gather.frag), and the slabs composited "over". Measured against accum 128 on the
-#: three sample captures at 200x150 (largest CoC ~6 px), PSNR 3DGS / 2DGS / .splat: 8 CoCs
-#: 37.4 / 39.7 / 37.4 dB, 16: 40.3 / 40.7 / 39.5, 32: 41.6 / 41.4 / 43.5, 64: 43.6 / 43.9 /
-#: 46.3, one slab a side of the focus plane 43.6 / 43.9 / 46.6 (every cut through a surface is
-#: a seam; postfilter 35.8 / 39.2 / 38.9). The gap rule below keeps surfaces apart.
+#: (alpha_slab_gather.frag, on a pyramid), and the slabs composited "over". Measured against
+#: accum 128 on the three sample captures at 200x150 (largest CoC ~6 px), PSNR 3DGS / 2DGS /
+#: .splat: 8 CoCs 37.4 / 39.7 / 37.4 dB, 16: 40.3 / 40.7 / 39.5, 32: 41.6 / 41.4 / 43.5,
+#: 64: 43.6 / 43.9 / 46.3, one slab a side of the focus plane 43.6 / 43.9 / 46.6 (every cut
+#: through a surface is a seam; postfilter 35.8 / 39.2 / 38.9). The gap rule below keeps
+#: surfaces apart.
 ALPHA_SLAB_COCS = 64.0
 #: ... and a slab ends where the sorted centre depths jump by more than this many CoC radii:
 #: a gathered slab cannot show what its nearer surface hides of its farther one from the lens
@@ -329,6 +330,21 @@ POSTFILTER_MIN_RADIUS_PX = 0.5
 #: px keeps the linear interpolation within 0.5 % of the exact sum (where a kink of the sum at
 #: a small radius falls between two entries), 0.07 % above 3 px (4065 float32 texels).
 DISC_AREA_STEP = 1.0 / 64.0
+#: A blurred alpha view's depth slab is gathered on a pyramid of its pinhole image (2 x 2 sums
+#: per level; dofsplat.disc_gather.level_up_share): a pixel of CoC radius R spreads from the
+#: level where its disc is between ALPHA_SLAB_LEVEL_RADIUS_PX and twice that in texels (level 0
+#: below twice that), so a gather never reaches past 2 ALPHA_SLAB_LEVEL_RADIUS_PX + 1/2 texels
+#: and its cost no longer grows with the square of the blur (the image-space twin of the LOD
+#: hierarchy); the coarse levels' sums are interpolated bilinearly to the pixels. Against one
+#: level, PSNR vs accum 128 of the NumPy twin at 200x150, 3DGS sample at a largest CoC of 8 and
+#: 32 px and .splat at 32 px: 3 px -0.62 / -0.09 / -0.22 dB, 4 px -0.34 / -0.12 / -0.04, 6 px
+#: 0.00 / +0.05 / -0.01, 8 px 0.00 / -0.02 / -0.01. The 3DGS sample's blurred frame at 400x300
+#: (largest CoC 23 px), llvmpipe, 2 cores: 1233 ms on one level, 253 ms at 6 px (tools/
+#: ab_frames.py; 4 px and 3 px some 30 % faster still, the gather of level 0 the bulk of it).
+ALPHA_SLAB_LEVEL_RADIUS_PX = 6.0
+#: ... and a pixel moves up to the next level over the last ALPHA_SLAB_LEVEL_BLEND octave of
+#: its level's radii (a linear share), so that no edge shows where the radius crosses a level.
+ALPHA_SLAB_LEVEL_BLEND = 0.25
 
 GLSL_DEFINES: dict[str, float | int] = {
     "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
@@ -369,6 +385,8 @@ GLSL_DEFINES: dict[str, float | int] = {
     "POSTFILTER_MAX_RADIUS_PX": POSTFILTER_MAX_RADIUS_PX,
     "POSTFILTER_MIN_RADIUS_PX": POSTFILTER_MIN_RADIUS_PX,
     "DISC_AREA_STEP": DISC_AREA_STEP,
+    "ALPHA_SLAB_LEVEL_RADIUS_PX": ALPHA_SLAB_LEVEL_RADIUS_PX,
+    "ALPHA_SLAB_LEVEL_BLEND": ALPHA_SLAB_LEVEL_BLEND,
 }
 # The spherical-harmonic basis of captures (dofsplat.captures.sh) and the sRGB decode
 # (dofsplat.colour), defined there: splat.vert evaluates capture colours with them.

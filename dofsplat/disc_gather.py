@@ -11,6 +11,12 @@ a surface) needs it exactly: it is tabulated on a DISC_AREA_STEP grid of radii f
 POSTFILTER_MIN_RADIUS_PX (S = 1, the pixel itself) to POSTFILTER_MAX_RADIUS_PX and
 interpolated linearly (S is piecewise linear in R, its kinks far denser than the grid at large
 R; the interpolated S is within 0.5 % of the exact sum at every radius, 0.07 % above 3 px).
+
+A depth slab's gather runs on a pyramid of its pinhole image (level l: texels of 2^l pixels a
+side, each the sum of four of the level below): a pixel of CoC radius R spreads from level
+max(0, floor(log2(R / ALPHA_SLAB_LEVEL_RADIUS_PX))), moving up over the last
+ALPHA_SLAB_LEVEL_BLEND octave of a level (level_up_share), up to the slab's top level
+(slab_top_level), so that no disc is wider than 2 ALPHA_SLAB_LEVEL_RADIUS_PX texels.
 """
 
 from functools import cache
@@ -18,6 +24,8 @@ from functools import cache
 import numpy as np
 
 from dofsplat.constants import (
+    ALPHA_SLAB_LEVEL_BLEND,
+    ALPHA_SLAB_LEVEL_RADIUS_PX,
     DISC_AREA_STEP,
     POSTFILTER_MAX_RADIUS_PX,
     POSTFILTER_MIN_RADIUS_PX,
@@ -58,3 +66,29 @@ def lattice_area(radius: np.ndarray) -> np.ndarray:
     low = np.minimum(np.floor(at).astype(np.int64), len(table) - 2)
     frac = at - low
     return table[low] * (1.0 - frac) + table[low + 1] * frac
+
+
+def slab_top_level(reach_px: float) -> int:
+    """The coarsest pyramid level a slab whose largest CoC radius is ``reach_px`` gathers
+    from: the first where that radius is at most 2 ALPHA_SLAB_LEVEL_RADIUS_PX texels."""
+    return max(0, int(np.ceil(np.log2(max(reach_px, 1e-300) / (2.0 * ALPHA_SLAB_LEVEL_RADIUS_PX)))))
+
+
+def level_up_share(radius_px: np.ndarray, level: int, top_level: int) -> np.ndarray:
+    """The share of a level's texel (CoC radius ``radius_px`` px) that moves up to the next
+    level: 0 below the last ALPHA_SLAB_LEVEL_BLEND octave of the level's radii, rising
+    linearly to 1 at its end (twin of level_up_share() in shaders/disc_gather.glsl); 0 at the
+    top level."""
+    if level >= top_level:
+        return np.zeros_like(np.asarray(radius_px, np.float64))
+    octave = np.log2(np.asarray(radius_px) / ALPHA_SLAB_LEVEL_RADIUS_PX) - (level + 1)
+    return np.clip(octave / ALPHA_SLAB_LEVEL_BLEND + 1.0, 0.0, 1.0)
+
+
+def level_sizes(size: tuple[int, int], top_level: int) -> list[tuple[int, int]]:
+    """(width, height) of each pyramid level of an image of ``size``, level 0 first: each
+    half the one below, rounded up (a partial texel sums what it covers)."""
+    sizes = [size]
+    for _ in range(top_level):
+        sizes.append(((sizes[-1][0] + 1) // 2, (sizes[-1][1] + 1) // 2))
+    return sizes

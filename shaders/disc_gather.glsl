@@ -24,3 +24,25 @@ float lattice_area(float r) {
                texelFetch(lattice_area_table, ivec2(low + 1, 0), 0).r, frac);
 }
 #endif
+
+#ifdef SLAB_LEVELS
+// A depth slab's pyramid (dofsplat.disc_gather; twins in dofsplat.reference.alpha). A texel's
+// sums are (sum C, sum A) and (sum A z, sum A t, 0, 0).
+
+// CoC radius (px) of a texel's mean depth; POSTFILTER_MIN_RADIUS_PX where nothing covers it.
+float slab_radius_px(vec4 color_sums, vec4 depth_sums, float coc_per_inverse_depth,
+                     float inverse_focus) {
+    if (color_sums.a <= 0.0 || depth_sums.r == 0.0) return POSTFILTER_MIN_RADIUS_PX;
+    return clamp(coc_per_inverse_depth * abs(color_sums.a / depth_sums.r - inverse_focus),
+                 POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX);
+}
+
+// The share of a texel of CoC radius `radius_px` at `level` that moves up to the next level:
+// 0 below the last ALPHA_SLAB_LEVEL_BLEND octave of the level's radii, rising linearly to 1 at
+// its end; 0 at the top level.
+float level_up_share(float radius_px, int level, int top_level) {
+    if (level >= top_level) return 0.0;
+    float octave = log2(radius_px / ALPHA_SLAB_LEVEL_RADIUS_PX) - float(level + 1);
+    return clamp(octave / ALPHA_SLAB_LEVEL_BLEND + 1.0, 0.0, 1.0);
+}
+#endif

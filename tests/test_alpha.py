@@ -57,9 +57,11 @@ SMALL = 400
 MAX_BAND = 0.05
 CAMERA = {"position": [0.35, 1.25, 2.6], "look_at": [0.1, 0.3, -0.1], "fov_y": 40.0,
           "width": 96, "height": 72}
-#: Pinhole, and the lens focused on the sphere with a largest CoC of ~6 px at this size.
+#: Pinhole, and the lens focused on the sphere with a largest CoC of ~6 px at this size, and
+#: of ~30 px (a slab's gather on its pyramid's levels 0 to 2, dofsplat.disc_gather).
 LENSES = {"pinhole": {"aperture_radius": 0.0},
-          "blurred": {"aperture_radius": 0.3, "focus_distance": 2.7}}
+          "blurred": {"aperture_radius": 0.3, "focus_distance": 2.7},
+          "strong": {"aperture_radius": 1.5, "focus_distance": 2.7}}
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +99,8 @@ def test_alpha_setup_matches_reference(renderer, captures, kind, lens):
 
 # A pinhole postfilter is the pinhole image: no case of its own.
 @pytest.mark.parametrize(("lens", "method"),
-                         [("pinhole", "splat"), ("blurred", "splat"), ("blurred", "postfilter")])
+                         [("pinhole", "splat"), ("blurred", "splat"), ("blurred", "postfilter"),
+                          ("strong", "splat")])
 @pytest.mark.parametrize("kind", ["3dgs", "2dgs", "splat"])
 def test_alpha_image_matches_reference(renderer, captures, kind, lens, method):
     scene = _scene(captures[kind], lens, background=[0.1, 0.2, 0.3])

@@ -1,13 +1,13 @@
 """The soft CoC disc of the image-space gathers (dofsplat.disc_gather) and a depth slab's
-gather (dofsplat.reference.alpha.slab_gather, twin of alpha_slab_gather.frag): a pixel spreads
+gather (dofsplat.reference.alpha.slab_blur, twin of AlphaPass's slab passes): a pixel spreads
 exactly its energy, whatever its radius, so a gathered surface stays opaque inside."""
 
 import numpy as np
 import pytest
 
 from dofsplat.constants import POSTFILTER_MAX_RADIUS_PX, POSTFILTER_MIN_RADIUS_PX
-from dofsplat.disc_gather import exact_lattice_area, lattice_area
-from dofsplat.reference.alpha import slab_gather
+from dofsplat.disc_gather import exact_lattice_area, lattice_area, slab_top_level
+from dofsplat.reference.alpha import slab_blur
 from dofsplat.scene import Scene
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.view import make_view
@@ -43,12 +43,17 @@ def test_one_pixel_spreads_its_energy_once(radius_px):
     centre = (32 + guard) * (64 + 2 * guard) + 32 + guard
     color[centre] = (0.5, 0.25, 0.125, 1.0)
     depth[centre] = _depth_for_radius(view, radius_px)
-    sums, depth_sums = slab_gather(color, depth, None, view, guard, radius_px)
+    sums, depth_sums = slab_blur(color, depth, None, view, guard, radius_px)
     np.testing.assert_allclose(sums.sum(axis=0), color[centre], rtol=5e-3)
     np.testing.assert_allclose(depth_sums.sum(axis=0), [depth[centre], 1.0], rtol=5e-3)
+    # Its disc reaches R + 1/2; from a coarse level (texels of s = 2^level px) its texel's
+    # centre is off by up to s/2 per axis, the disc's edge s wide, and the interpolation
+    # to the pixels reaches one texel further.
+    level = slab_top_level(radius_px)
+    slack = 0.0 if level == 0 else 2.0 * 2 ** level
     reached = np.flatnonzero(sums[:, 3] > 0)
     x, y = reached % 64 - 32, reached // 64 - 32
-    assert np.hypot(x, y).max() < radius_px + 0.5
+    assert np.hypot(x, y).max() < radius_px + 0.5 + slack
 
 
 def test_gathered_surface_stays_opaque_and_beside_share_is_the_previous_gap():
@@ -66,10 +71,29 @@ def test_gathered_surface_stays_opaque_and_beside_share_is_the_previous_gap():
     color = np.tile([0.3, 0.6, 0.9, 1.0], (w * h, 1))
     depth = np.array([_depth_for_radius(view, r) for r in radius])
     previous = (x < w // 2).astype(np.float64)
-    sums, depth_sums = slab_gather(color, depth, previous, view, guard, 8.0)
+    sums, depth_sums = slab_blur(color, depth, previous, view, guard, 8.0)
     np.testing.assert_allclose(sums[:, 3], 1.0, atol=0.02)
     np.testing.assert_allclose(sums[:, :3] / sums[:, 3:], np.broadcast_to([0.3, 0.6, 0.9],
                                                                          (48 * 32, 3)), rtol=1e-9)
     share = (depth_sums[:, 1] / sums[:, 3]).reshape(32, 48)
     assert share[:, :8].max() < 0.01 and share[:, -8:].min() > 0.99
     assert np.all(np.diff(share, axis=1) >= -1e-9)  # rising across the previous slab's edge
+
+
+@pytest.mark.parametrize("largest_px", [24.0, 40.0])
+def test_gathered_surface_stays_opaque_across_pyramid_levels(largest_px):
+    """The same uniform slab, its CoC radius rising from 1 px to 24 or 40 across it, so that
+    its pixels spread from levels 0 to 1 or 2 of the pyramid (slab_top_level): coverage 1
+    within 2.5 % (measured 1.2 and 1.9 %: the radius's gradient, 0.16 and 0.22 px a pixel, and
+    the levels' interpolation), the colour exact."""
+    view = _view(96, 32, 0.1, 2.0)
+    guard = int(np.ceil(largest_px + 0.5))
+    w, h = 96 + 2 * guard, 32 + 2 * guard
+    radius = 1.0 + (largest_px - 1.0) * np.tile(np.arange(w), h) / (w - 1)
+    color = np.tile([0.3, 0.6, 0.9, 1.0], (w * h, 1))
+    depth = np.array([_depth_for_radius(view, r) for r in radius])
+    assert slab_top_level(largest_px) >= 1
+    sums, _ = slab_blur(color, depth, None, view, guard, largest_px)
+    np.testing.assert_allclose(sums[:, 3], 1.0, atol=0.025)
+    np.testing.assert_allclose(sums[:, :3] / sums[:, 3:], np.broadcast_to([0.3, 0.6, 0.9],
+                                                                         (96 * 32, 3)), rtol=1e-9)

@@ -34,12 +34,13 @@ def test_frame_memory_counts_each_target():
     assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 8 + 16
                                                                                   + 80 + 24)
     # alpha compositing (captures): its two RGBA32F targets instead of layers, and under
-    # "splat" the depth slabs' seven RGBA32F scratch targets (pinhole colour, pinhole depth and
-    # gathered colour two each, gathered depth)
+    # "splat" the depth slabs' RGBA32F scratch targets (pinhole colour and depth, level 0's
+    # sums and prepared fields and gathered colour two each, gathered depth, and at most two
+    # targets' worth of coarser levels)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "accum",
                                      alpha_compositing=True) == 100 * (32 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "splat",
-                                     alpha_compositing=True) == 100 * (32 + 112 + 16 + 80)
+                                     alpha_compositing=True) == 100 * (32 + 208 + 16 + 80)
     # a blurred opaque view's pinhole front layer: a float32 layer and a peel mask of its own,
     # whatever the layers' precision
     assert limits.frame_memory_bytes(10, 10, 3, "float16", "splat",

@@ -7,7 +7,7 @@ captures (its own lens; also over the band where the card's blurred edge lies ov
 it prints the PSNR against "accum" with 256 lens samples of, on the GPU:
 
 - ``splat``: the fast method as built: depth slabs (dofsplat.pipeline.alpha_slabs), each its
-  own pinhole image gathered by its CoC discs (dofsplat.reference.alpha.slab_gather);
+  own pinhole image gathered by its CoC discs (dofsplat.reference.alpha.slab_blur);
 - ``global``: the fast method before the slabs, every CoC-widened splat composited "over" in
   one global depth order (the renderer with ALPHA_SHARP_FOOTPRINTS set to infinity here, so that
   every splat counts as sharp: one run, one draw);

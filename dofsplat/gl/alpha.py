@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import moderngl
 
-from dofsplat.constants import DISC_PROFILE_UNIT
-from dofsplat.disc_gather import lattice_area_table
+from dofsplat.constants import ALPHA_SLAB_LEVEL_RADIUS_PX, DISC_PROFILE_UNIT
+from dofsplat.disc_gather import lattice_area_table, level_sizes, slab_top_level
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.passes import QUAD_STAGES, SetupPass, SetupSpan, view_uniforms
 from dofsplat.gl.shaders import load_program, set_uniforms
@@ -41,21 +41,44 @@ class AlphaTarget:
 
 
 @dataclass
+class SlabLevel:
+    """One level of a depth slab's pyramid (RGBA32F pairs at the level's size): its sums
+    (C, A) and (A z, A t, 0, 0), the fields it spreads (alpha_slab_prepare.frag) and, above
+    level 0 (whose gather lands in the view's sums), what its gather received."""
+
+    sums: tuple[moderngl.Texture, moderngl.Texture]
+    sums_fbo: moderngl.Framebuffer
+    prepared: tuple[moderngl.Texture, moderngl.Texture]
+    prepared_fbo: moderngl.Framebuffer
+    gathered: tuple[moderngl.Texture, moderngl.Texture] | None
+    gathered_fbo: moderngl.Framebuffer | None
+
+    def release(self) -> None:
+        for obj in (self.sums_fbo, self.prepared_fbo, self.gathered_fbo, *self.sums,
+                    *self.prepared, *(self.gathered or ())):
+            if obj is not None:
+                obj.release()
+
+
+@dataclass
 class SlabTargets:
     """A depth slab's scratch targets (RGBA32F): its pinhole image over the guard band,
-    (sum T alpha c, A) and (sum T alpha z, 0, 0, A), and at the view's size its gathered sums
-    (w C, w A) and (w A z, w A t, 0, 0). Two of the pinhole images and two colour sums, used
-    by turns: a slab's gather reads the previous slab's pinhole coverage and its resolve the
-    previous slab's colour sums (its seam, alpha_slab_resolve.frag)."""
+    (sum T alpha c, A) and (sum T alpha z, 0, 0, A), its pyramid's levels, and at the view's
+    size its gathered sums (w C, w A) and (w A z, w A t, 0, 0). Two of the pinhole images and
+    two colour sums, used by turns: a slab's sources read the previous slab's pinhole coverage
+    and its resolve the previous slab's colour sums (its seam, alpha_slab_resolve.frag)."""
 
     pinhole_colors: tuple[moderngl.Texture, moderngl.Texture]
     pinhole_depths: tuple[moderngl.Texture, moderngl.Texture]
     pinhole_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
+    levels: list[SlabLevel]
     colors: tuple[moderngl.Texture, moderngl.Texture]
     depth: moderngl.Texture
     sums_fbos: tuple[moderngl.Framebuffer, moderngl.Framebuffer]
 
     def release(self) -> None:
+        for level in self.levels:
+            level.release()
         for obj in (*self.pinhole_fbos, *self.sums_fbos, *self.pinhole_colors,
                     *self.pinhole_depths, *self.colors, self.depth):
             obj.release()
@@ -69,7 +92,8 @@ class AlphaPass:
     splat in order (GL blends in primitive order). A blurred view goes segment by segment
     (dofsplat.pipeline.alpha_slabs): a run of sharp splats is drawn the same way; a depth slab
     is drawn unblurred, the same way, into a guard-banded scratch image (its own pinhole
-    image), which alpha_slab_gather.frag spreads by each pixel's CoC disc; the gathered sums
+    image), which the slab passes spread by each pixel's CoC disc on a pyramid (_blur_slab:
+    alpha_slab_sources, _prepare, _gather, _upsample, _downsample.frag); the gathered sums
     are composited as one (alpha_slab_resolve.frag; right behind another slab, the share of it
     beside that one in the pinhole view added to it, not composited "over" it: its seam)."""
 
@@ -77,17 +101,24 @@ class AlphaPass:
         self.ctx = ctx
         self.disc_profile = disc_profile
         self.program = load_program(ctx, fragment="alpha_composite.frag", **QUAD_STAGES)
-        self.gather, self.resolve, self.background = (
+        (self.sources, self.downsample, self.prepare, self.gather, self.upsample, self.resolve,
+         self.background) = (
             load_program(ctx, vertex="fullscreen.vert", fragment=f"{name}.frag")
-            for name in ("alpha_slab_gather", "alpha_slab_resolve", "alpha_background"))
-        self.gather_vao, self.resolve_vao, self.background_vao = (
-            ctx.vertex_array(program, []) for program in (self.gather, self.resolve,
-                                                          self.background))
+            for name in ("alpha_slab_sources", "alpha_slab_downsample", "alpha_slab_prepare",
+                         "alpha_slab_gather", "alpha_slab_upsample", "alpha_slab_resolve",
+                         "alpha_background"))
+        self._fullscreen = {program: ctx.vertex_array(program, [])
+                            for program in (self.sources, self.downsample, self.prepare,
+                                            self.gather, self.upsample, self.resolve,
+                                            self.background)}
         table = lattice_area_table()
         self.lattice_area = ctx.texture((len(table), 1), 1, table.tobytes(), dtype="f4")
         self.lattice_area.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        set_uniforms(self.gather, {"pinhole_color": 0, "pinhole_depth": 1, "previous_color": 2,
-                                   "lattice_area_table": 3})
+        set_uniforms(self.sources, {"pinhole_color": 0, "pinhole_depth": 1, "previous_color": 2})
+        for program in (self.downsample, self.prepare, self.upsample):
+            set_uniforms(program, {"level_color": 0, "level_depth": 1})
+        set_uniforms(self.prepare, {"lattice_area_table": 3})
+        set_uniforms(self.gather, {"prepared_color": 0, "prepared_depth": 1})
         set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2})
         self._targets: dict[tuple[int, int], AlphaTarget] = {}
         self._slab_targets: dict[tuple[int, int, int], SlabTargets] = {}
@@ -103,19 +134,71 @@ class AlphaPass:
             self._targets[size] = AlphaTarget(image, depth, self.ctx.framebuffer([image, depth]))
         return self._targets[size]
 
+    def _pair(self, size: tuple[int, int]) -> tuple[tuple[moderngl.Texture, moderngl.Texture],
+                                                     moderngl.Framebuffer]:
+        pair = (self._texture(size), self._texture(size))
+        return pair, self.ctx.framebuffer(list(pair))
+
     def _slab_target(self, size: tuple[int, int], guard_px: int) -> SlabTargets:
         key = (*size, guard_px)
         if key not in self._slab_targets:
             banded = (size[0] + 2 * guard_px, size[1] + 2 * guard_px)
-            pinhole_colors = (self._texture(banded), self._texture(banded))
-            pinhole_depths = (self._texture(banded), self._texture(banded))
+            pinholes = (self._pair(banded), self._pair(banded))
+            levels = []
+            for level, level_size in enumerate(level_sizes(banded, slab_top_level(guard_px))):
+                gathered, gathered_fbo = self._pair(level_size) if level else (None, None)
+                levels.append(SlabLevel(*self._pair(level_size), *self._pair(level_size),
+                                        gathered, gathered_fbo))
             colors, depth = (self._texture(size), self._texture(size)), self._texture(size)
             self._slab_targets[key] = SlabTargets(
-                pinhole_colors, pinhole_depths,
-                tuple(self.ctx.framebuffer([c, d])
-                      for c, d in zip(pinhole_colors, pinhole_depths, strict=True)),
+                tuple(p[0][0] for p in pinholes), tuple(p[0][1] for p in pinholes),
+                tuple(p[1] for p in pinholes), levels,
                 colors, depth, tuple(self.ctx.framebuffer([c, depth]) for c in colors))
         return self._slab_targets[key]
+
+    def _render(self, program: moderngl.Program, fbo: moderngl.Framebuffer,
+                textures: tuple[moderngl.Texture, ...], values: dict[str, object]) -> None:
+        """One full-screen pass of ``program`` into ``fbo``, ``textures`` on units 0, 1, ..."""
+        fbo.use()
+        for unit, texture in enumerate(textures):
+            texture.use(location=unit)
+        set_uniforms(program, values)
+        self._fullscreen[program].render(moderngl.TRIANGLES, vertices=3)
+
+    def _blur_slab(self, scratch: SlabTargets, turn: int, after_slab: bool, reach_px: float,
+                   view: View, guard_px: int) -> None:
+        """The slab's pinhole image (scratch turn ``turn``) spread by its CoC discs into the
+        view's sums ``scratch.sums_fbos[turn]``, on its pyramid (twin:
+        dofsplat.reference.alpha.slab_blur): sources, then per level its fields prepared and
+        gathered (a coarse level's interpolated and added to the sums) and the next level."""
+        ctx = self.ctx
+        ctx.disable(moderngl.BLEND)
+        top = slab_top_level(reach_px)
+        lens = {"coc_per_inverse_depth": view.coc_per_inverse_depth,
+                "inverse_focus": view.inverse_focus, "top_level": top}
+        self._render(self.sources, scratch.levels[0].sums_fbo,
+                     (scratch.pinhole_colors[turn], scratch.pinhole_depths[turn],
+                      scratch.pinhole_colors[1 - turn]), {"after_slab": after_slab})
+        self.lattice_area.use(location=3)
+        for level in range(top + 1):
+            current = scratch.levels[level]
+            self._render(self.prepare, current.prepared_fbo, current.sums,
+                         {**lens, "level": level})
+            reach = min(2.0 * ALPHA_SLAB_LEVEL_RADIUS_PX, reach_px / 2.0 ** level)
+            if level == 0:
+                self._render(self.gather, scratch.sums_fbos[turn], current.prepared,
+                             {"origin": guard_px, "reach": reach})
+            else:
+                self._render(self.gather, current.gathered_fbo, current.prepared,
+                             {"origin": 0, "reach": reach})
+                ctx.enable(moderngl.BLEND)
+                ctx.blend_func = moderngl.ONE, moderngl.ONE
+                self._render(self.upsample, scratch.sums_fbos[turn], current.gathered,
+                             {"level": level, "guard_px": guard_px})
+                ctx.disable(moderngl.BLEND)
+            if level < top:
+                self._render(self.downsample, scratch.levels[level + 1].sums_fbo,
+                             current.sums, {**lens, "level": level})
 
     def run(self, setup: SetupPass, geometry: SplatGeometry, view: View, count: int,
             background, slabs: AlphaSlabs | None = None) -> AlphaTarget:
@@ -139,9 +222,6 @@ class AlphaPass:
             banded = guard_banded(pinhole_of(view), guard)
             banded_values = {**view_uniforms(banded), "disc_profile_table": DISC_PROFILE_UNIT}
             scratch = self._slab_target(size, guard)
-            set_uniforms(self.gather, {"guard_px": guard,
-                                       "coc_per_inverse_depth": view.coc_per_inverse_depth,
-                                       "inverse_focus": view.inverse_focus})
         turn, after_slab = 0, False  # the scratch this slab takes; the segment before it
         for index, (first, n, summed) in enumerate(segments):
             span = [SetupSpan(first, n, DEFAULT_MATERIAL)]  # captures: no facing, no shading
@@ -159,15 +239,8 @@ class AlphaPass:
             ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
             setup.draw_quads(self.program, banded_values)
-            ctx.disable(moderngl.BLEND)
-            scratch.sums_fbos[turn].use()
-            scratch.pinhole_colors[turn].use(location=0)
-            scratch.pinhole_depths[turn].use(location=1)
-            scratch.pinhole_colors[1 - turn].use(location=2)
-            self.lattice_area.use(location=3)
-            set_uniforms(self.gather, {"after_slab": after_slab,
-                                       "reach_px": float(slabs.coc_px_max[index])})
-            self.gather_vao.render(moderngl.TRIANGLES, vertices=3)
+            self._blur_slab(scratch, turn, after_slab, float(slabs.coc_px_max[index]), view,
+                            guard)
             target.fbo.use()
             ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
@@ -175,14 +248,14 @@ class AlphaPass:
             scratch.depth.use(location=1)
             scratch.colors[1 - turn].use(location=2)
             set_uniforms(self.resolve, {"after_slab": after_slab})
-            self.resolve_vao.render(moderngl.TRIANGLES, vertices=3)
+            self._fullscreen[self.resolve].render(moderngl.TRIANGLES, vertices=3)
             turn, after_slab = 1 - turn, True
         target.fbo.use()
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = (moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)
         set_uniforms(self.background, {"background": tuple(float(c) for c in background)})
-        self.background_vao.render(moderngl.TRIANGLES, vertices=3)
+        self._fullscreen[self.background].render(moderngl.TRIANGLES, vertices=3)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.disable(moderngl.BLEND)
         return target

@@ -40,12 +40,14 @@ ACCUM_SUM_BYTES = 32
 #: Alpha compositing's two RGBA32F targets (colour and opacity; the opacity-weighted depth), in
 #: place of the layers (dofsplat.gl.alpha.AlphaTarget).
 ALPHA_TARGET_BYTES = 16 + 16
-#: ... and under "splat" (a blurred view's depth slabs) the slab's seven RGBA32F scratch
-#: targets: its pinhole image's colour and depth and its gathered colour sums (two of each, by
-#: turns: a slab reads the previous one's at its seam) and depth sums
-#: (dofsplat.gl.alpha.SlabTargets). The pinhole images' guard band (the largest CoC radius
-#: on each side) adds to the first four; counted at the frame's size here.
-ALPHA_SLAB_BYTES = 7 * 16
+#: ... and under "splat" (a blurred view's depth slabs) the slabs' RGBA32F scratch targets:
+#: the pinhole image's colour and depth (two of each, by turns: a slab reads the previous
+#: one's at its seam), the pyramid's level 0 (sums and prepared fields, two each), its coarser
+#: levels (sums, prepared fields and gathered sums, two each, a quarter the size a level:
+#: at most 6 / 3 = 2 targets' worth) and the gathered colour sums (two) and depth sums
+#: (dofsplat.gl.alpha.SlabTargets). The guard band (the largest CoC radius on each side) adds
+#: to all but the last three; counted at the frame's size here.
+ALPHA_SLAB_BYTES = 13 * 16
 MEMINFO = Path("/proc/meminfo")
 
 

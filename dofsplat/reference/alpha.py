@@ -13,7 +13,7 @@ A blurred view composites by the segments of ``dofsplat.pipeline.alpha_slabs``: 
 one by one as above; a depth slab as one entry per pixel: its own pinhole image (its splats
 unblurred, composited "over" in order, over a guard band around the viewport:
 slab_pinhole_image) spread by each pixel's soft CoC disc of its mean depth, energy kept
-(slab_gather; dofsplat.disc_gather), of colour Σ w C / Σ w A and opacity min(Σ w A,
+(slab_blur, on a pyramid: dofsplat.disc_gather), of colour Σ w C / Σ w A and opacity min(Σ w A,
 ALPHA_MAX), composited "over" in the slab's place, except at a seam: right behind the previous
 slab's entry (coverage p) at the pixel, the share of it beside that slab in the pinhole view
 (each pinhole pixel's coverage times the previous slab's pinhole transmittance there) is added
@@ -22,8 +22,13 @@ to p and the rest composited "over" it, in all at most ALPHA_MAX (alpha_slab_res
 
 import numpy as np
 
-from dofsplat.constants import ALPHA_MAX, POSTFILTER_MAX_RADIUS_PX, POSTFILTER_MIN_RADIUS_PX
-from dofsplat.disc_gather import disc_cover, lattice_area
+from dofsplat.constants import (
+    ALPHA_MAX,
+    ALPHA_SLAB_LEVEL_RADIUS_PX,
+    POSTFILTER_MAX_RADIUS_PX,
+    POSTFILTER_MIN_RADIUS_PX,
+)
+from dofsplat.disc_gather import disc_cover, lattice_area, level_up_share, slab_top_level
 from dofsplat.pipeline import AlphaSlabs, guard_banded, pinhole_of
 from dofsplat.reference.passes import Fragments
 from dofsplat.screen_splats import ScreenSplats
@@ -64,38 +69,119 @@ def slab_pinhole_image(pinhole: Fragments, screen: ScreenSplats, first: int, cou
     return color, depth
 
 
-def slab_gather(color: np.ndarray, depth: np.ndarray, previous_coverage: np.ndarray | None,
-                view: View, guard_px: int, reach_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """A slab's pinhole image spread by its CoC discs (twin of alpha_slab_gather.frag): at each
-    pixel i of ``view``, the sum over the banded pixels j within ``reach_px`` (the slab's
-    largest CoC radius) of w = disc_cover(|i - j|, R_j) / lattice_area(R_j), R_j the CoC radius
-    of j's mean depth Σ T α z / A, times (C_j, A_j) and (A_j z_j, A_j t_j), t_j the previous
-    slab's pinhole transmittance at j (1 without ``previous_coverage``). ``color``, ``depth``
-    and ``previous_coverage`` are slab_pinhole_image()'s flat banded images. Returns flat (n, 4)
-    (Σ w C, Σ w A) and (n, 2) (Σ w A z, Σ w A t), n the view's pixels (GL orientation)."""
-    banded_w, banded_h = view.width + 2 * guard_px, view.height + 2 * guard_px
+def slab_sources(color: np.ndarray, depth: np.ndarray, previous_coverage: np.ndarray | None,
+                 banded: View) -> np.ndarray:
+    """Level 0 of a slab's pyramid (twin of alpha_slab_sources.frag): per banded pixel
+    (C, A, A z, A t), z its mean depth Σ T α z / A and t the previous slab's pinhole
+    transmittance there (1 without ``previous_coverage``), from slab_pinhole_image()'s flat
+    images. Returns (h, w, 6)."""
     coverage = color[:, 3]
-    covered = coverage > 0.0
-    inverse_depth = np.zeros_like(coverage)
-    inverse_depth[covered] = coverage[covered] / depth[covered]
-    radius = np.clip(view.coc_per_inverse_depth * np.abs(inverse_depth - view.inverse_focus),
-                     POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX)
     beside = np.ones_like(coverage) if previous_coverage is None else 1.0 - previous_coverage
-    fields = np.concatenate([color, (depth * covered)[:, None], (coverage * beside)[:, None]], 1)
-    fields = (fields / lattice_area(radius)[:, None]).reshape(banded_h, banded_w, 6)
-    radius = radius.reshape(banded_h, banded_w)
-    sums = np.zeros((view.height, view.width, 6))
-    k = int(np.ceil(reach_px + 0.5)) - 1
+    fields = np.concatenate([color, depth[:, None], (coverage * beside)[:, None]], axis=1)
+    return fields.reshape(banded.height, banded.width, 6)
+
+
+def _radius_px(sums: np.ndarray, view: View) -> np.ndarray:
+    """CoC radius (px) of each texel's mean depth Σ A z / Σ A (twin of slab_radius_px() in
+    disc_gather.glsl); POSTFILTER_MIN_RADIUS_PX where nothing covers it."""
+    coverage, weighted_depth = sums[..., 3], sums[..., 4]
+    covered = (coverage > 0.0) & (weighted_depth != 0.0)
+    inverse_depth = np.zeros_like(coverage)
+    inverse_depth[covered] = coverage[covered] / weighted_depth[covered]
+    radius = view.coc_per_inverse_depth * np.abs(inverse_depth - view.inverse_focus)
+    return np.where(covered, np.clip(radius, POSTFILTER_MIN_RADIUS_PX, POSTFILTER_MAX_RADIUS_PX),
+                    POSTFILTER_MIN_RADIUS_PX)
+
+
+def slab_downsample(sums: np.ndarray, view: View, level: int, top_level: int) -> np.ndarray:
+    """The next level of a slab's pyramid (twin of alpha_slab_downsample.frag): each texel the
+    sum of the four below it, each of those taken by its level_up_share(). Returns
+    (ceil(h / 2), ceil(w / 2), 6)."""
+    up = sums * level_up_share(_radius_px(sums, view), level, top_level)[..., None]
+    h, w = sums.shape[:2]
+    up = np.pad(up, ((0, h % 2), (0, w % 2), (0, 0)))
+    return up.reshape(up.shape[0] // 2, 2, up.shape[1] // 2, 2, 6).sum(axis=(1, 3))
+
+
+def slab_prepare(sums: np.ndarray, view: View, level: int,
+                 top_level: int) -> tuple[np.ndarray, np.ndarray]:
+    """What a level spreads (twin of alpha_slab_prepare.frag): each texel's sums less its
+    share moved up, over the lattice area of its disc, and that disc's radius in texels
+    (its CoC radius over 2^level, at least POSTFILTER_MIN_RADIUS_PX). Returns (h, w, 6)
+    fields and (h, w) radii."""
+    radius_px = _radius_px(sums, view)
+    radius = np.maximum(radius_px / 2.0 ** level, POSTFILTER_MIN_RADIUS_PX)
+    kept = 1.0 - level_up_share(radius_px, level, top_level)
+    return sums * (kept / lattice_area(radius))[..., None], radius
+
+
+def slab_gather(fields: np.ndarray, radius: np.ndarray, origin: int, shape: tuple[int, int],
+                reach: float) -> np.ndarray:
+    """One level spread by its discs (twin of alpha_slab_gather.frag): at each receiving
+    texel (``shape`` = (h, w) of them, texel (x, y) of the receivers being (x + origin,
+    y + origin) of the level), the sum over the texels j within ``reach`` texels of
+    disc_cover(|i - j|, r_j) times j's prepared fields (slab_prepare()). Returns (h, w, 6)."""
+    k = int(np.ceil(reach + 0.5)) - 1
+    padded = np.pad(fields, ((k, k), (k, k), (0, 0)))
+    radius = np.pad(radius, k, constant_values=POSTFILTER_MIN_RADIUS_PX)
+    sums = np.zeros((*shape, 6))
     for dy in range(-k, k + 1):
         for dx in range(-k, k + 1):
             cover = disc_cover(np.hypot(dx, dy), radius)
             if not cover.any():
                 continue
-            rows = slice(guard_px + dy, guard_px + dy + view.height)
-            cols = slice(guard_px + dx, guard_px + dx + view.width)
-            sums += (cover[..., None] * fields)[rows, cols]
-    sums = sums.reshape(-1, 6)
-    return sums[:, :4], sums[:, 4:]
+            rows = slice(k + origin + dy, k + origin + dy + shape[0])
+            cols = slice(k + origin + dx, k + origin + dx + shape[1])
+            sums += (cover[..., None] * padded)[rows, cols]
+    return sums
+
+
+def slab_upsample(level_sums: np.ndarray, level: int, guard_px: int, view: View) -> np.ndarray:
+    """A coarse level's gathered sums at the view's pixels (twin of alpha_slab_upsample.frag):
+    interpolated bilinearly between texel centres (clamped at the level's edge) and divided
+    by the 4^level pixels a texel holds. Returns (H, W, 6)."""
+    scale = 2.0 ** level
+    h, w = level_sums.shape[:2]
+
+    def taps(count: int, size: int):
+        at = np.clip((np.arange(count) + guard_px + 0.5) / scale - 0.5, 0.0, size - 1.0)
+        low = np.minimum(np.floor(at).astype(np.int64), max(size - 2, 0))
+        return low, np.minimum(low + 1, size - 1), at - low
+
+    x0, x1, fx = taps(view.width, w)
+    y0, y1, fy = taps(view.height, h)
+    fx, fy = fx[None, :, None], fy[:, None, None]
+    rows0, rows1 = level_sums[y0], level_sums[y1]
+    return (((rows0[:, x0] * (1.0 - fx) + rows0[:, x1] * fx) * (1.0 - fy)
+             + (rows1[:, x0] * (1.0 - fx) + rows1[:, x1] * fx) * fy) / (scale * scale))
+
+
+def slab_blur(color: np.ndarray, depth: np.ndarray, previous_coverage: np.ndarray | None,
+              view: View, guard_px: int, reach_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """A slab's pinhole image spread by its CoC discs, each pixel j over the pixels i with
+    w = disc_cover(|i - j|, R_j) / lattice_area(R_j), R_j the CoC radius of j's mean depth,
+    on the pyramid of dofsplat.disc_gather (AlphaPass's passes for one slab, in order):
+    sources, then per level its prepared fields gathered (level 0 at the view's pixels, each
+    coarser one at its texels, interpolated to the pixels) and the next level. ``color``,
+    ``depth`` and ``previous_coverage`` are slab_pinhole_image()'s flat banded images,
+    ``reach_px`` the slab's largest CoC radius. Returns flat (n, 4) (Σ w C, Σ w A) and (n, 2)
+    (Σ w A z, Σ w A t), n the view's pixels (GL orientation)."""
+    banded = guard_banded(pinhole_of(view), guard_px)
+    top = slab_top_level(reach_px)
+    sums = slab_sources(color, depth, previous_coverage, banded)
+    total = np.zeros((view.height, view.width, 6))
+    for level in range(top + 1):
+        fields, radius = slab_prepare(sums, view, level, top)
+        reach = min(2.0 * ALPHA_SLAB_LEVEL_RADIUS_PX, reach_px / 2.0 ** level)
+        if level == 0:
+            total += slab_gather(fields, radius, guard_px, (view.height, view.width), reach)
+        else:
+            gathered = slab_gather(fields, radius, 0, sums.shape[:2], reach)
+            total += slab_upsample(gathered, level, guard_px, view)
+        if level < top:
+            sums = slab_downsample(sums, view, level, top)
+    total = total.reshape(-1, 6)
+    return total[:, :4], total[:, 4:]
 
 
 def alpha_composite_pass(frags: Fragments, screen: ScreenSplats, view: View,
@@ -156,8 +242,8 @@ def _slab_entries(entries: dict[str, list[np.ndarray]], pinhole: Fragments,
             previous = None
             continue
         color, depth = slab_pinhole_image(pinhole, screen, first, count, banded)
-        sums, depth_sums = slab_gather(color, depth, previous, view, guard,
-                                       float(slabs.coc_px_max[index]))
+        sums, depth_sums = slab_blur(color, depth, previous, view, guard,
+                                     float(slabs.coc_px_max[index]))
         total = sums[:, 3]
         pixels = np.flatnonzero(total > 0.0)
         total = total[pixels]
