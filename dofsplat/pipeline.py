@@ -10,6 +10,7 @@ from dofsplat.constants import (
     ALPHA_SLAB_COCS,
     ALPHA_SLAB_GAP_COCS,
     DEFAULT_LAYER_CAP,
+    KERNEL_CUTOFF_SIGMA,
     LENS_VISIBILITY_FOOTPRINT_PX,
     OPAQUE_BLURRED_LAYERS,
     PINHOLE_LAYERS,
@@ -152,11 +153,15 @@ class AlphaSlabs:
     with ``summed[i]`` is one depth slab, composited as one pinhole image blurred by its CoC
     discs; otherwise a run of sharp splats, each composited "over" on its own.
     ``coc_px_max[i]``: the largest CoC radius (px) of the segment's splats, the reach of a
-    slab's gather (POSTFILTER_MIN_RADIUS_PX to POSTFILTER_MAX_RADIUS_PX)."""
+    slab's gather (POSTFILTER_MIN_RADIUS_PX to POSTFILTER_MAX_RADIUS_PX). ``bounds_px[i]``:
+    (x0, y0, x1, y1), GL pixel coordinates, a box that holds every unblurred footprint of the
+    segment's splats (footprint_bounds_px()): outside it, grown by its reach, a slab's pinhole
+    image and so its gather are empty."""
 
     starts: np.ndarray  # int64, ascending, from 0
     summed: np.ndarray  # bool, one per segment
     coc_px_max: np.ndarray  # float64, one per segment
+    bounds_px: np.ndarray  # (segments, 4) float64
 
     @property
     def guard_px(self) -> int:
@@ -179,6 +184,29 @@ class AlphaSlabs:
         counts = np.diff(np.r_[self.starts, total])
         ids = np.repeat(np.arange(len(self.starts)), counts)
         return np.where(np.repeat(self.summed, counts), ids, -1)
+
+
+#: footprint_bounds_px() widens a splat's projected longest sigma by this factor against the
+#: perspective's stretch off the view axis (1 / cos^2 of the angle, 1.3 at the corner of a
+#: 60-degree view) and adds this margin (px).
+FOOTPRINT_BOUND_FACTOR = 1.5
+FOOTPRINT_BOUND_MARGIN_PX = 2.0
+
+
+def footprint_bounds_px(splat_set: SplatSet, order: np.ndarray, view: View) -> np.ndarray:
+    """(N, 4) per entry of ``order``, (x0, y0, x1, y1) in GL pixel coordinates: a box around
+    its unblurred screen footprint, its centre plus KERNEL_CUTOFF_SIGMA times its longest
+    sigma projected at its depth (widened by FOOTPRINT_BOUND_FACTOR) and the prefilter's,
+    plus FOOTPRINT_BOUND_MARGIN_PX."""
+    m = view.view_from_local
+    eye = splat_set.splats["position"][order].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    depth = np.maximum(-eye[:, 2], view.near)
+    centre = (0.5 * np.array([view.width, view.height])
+              + view.eta * (eye[:, :2] / depth[:, None] + view.lens_shift))
+    sigma_px = FOOTPRINT_BOUND_FACTOR * view.eta * splat_set.longest_sigma[order] / depth
+    reach = (KERNEL_CUTOFF_SIGMA * np.sqrt(sigma_px**2 + view.prefilter_variance)
+             + FOOTPRINT_BOUND_MARGIN_PX)[:, None]
+    return np.concatenate([centre - reach, centre + reach], axis=1)
 
 
 def typical_footprint_px(splat_set: SplatSet, order: np.ndarray, depth: np.ndarray,
@@ -230,7 +258,8 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
     # (consecutive sharp splats form one run) ...
     cell = np.floor(g + cut_phase)
     if len(order) == 0:
-        return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(0))
+        return AlphaSlabs(np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(0),
+                          np.zeros((0, 4)))
     side = np.where(sharp, 2, near_side)  # a sharp run goes on across the focus plane
     # ... or where the sorted depths jump by more than ALPHA_SLAB_GAP_COCS CoC radii: a gap
     # between two surfaces, the nearer hiding part of the farther one from the lens centre.
@@ -239,7 +268,12 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
     starts = np.flatnonzero(change)
     coc_px_max = np.clip(np.maximum.reduceat(coc_px, starts), POSTFILTER_MIN_RADIUS_PX,
                          POSTFILTER_MAX_RADIUS_PX)
-    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts], coc_px_max)
+    bounds = footprint_bounds_px(splat_set, order, view)
+    box = np.stack([np.minimum.reduceat(bounds[:, 0], starts),
+                    np.minimum.reduceat(bounds[:, 1], starts),
+                    np.maximum.reduceat(bounds[:, 2], starts),
+                    np.maximum.reduceat(bounds[:, 3], starts)], axis=1)
+    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts], coc_px_max, box)
 
 
 def guard_banded(view: View, guard_px: int) -> View:

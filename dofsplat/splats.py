@@ -70,14 +70,24 @@ class SplatSet:
         return len(self.splats)
 
     @cached_property
+    def _axis_lengths(self) -> np.ndarray:
+        """(N, 3) float64 per record, the lengths of its three axes (scene units), ascending."""
+        axes = np.stack([np.linalg.norm(self.splats[k].astype(np.float64), axis=1)
+                         for k in ("axis_u", "axis_v", "axis_w")], axis=1)
+        axes.sort(axis=1)
+        return axes
+
+    @cached_property
     def footprint_sigma(self) -> np.ndarray:
         """(N,) float64 per record, the geometric mean of its two longest axes (scene units): the
         sigma of its footprint seen face-on, which a view only divides by depth (a blurred alpha
         view's slab cut takes its median, each view, over up to 10^7 records)."""
-        axes = np.stack([np.linalg.norm(self.splats[k].astype(np.float64), axis=1)
-                         for k in ("axis_u", "axis_v", "axis_w")], axis=1)
-        axes.sort(axis=1)
-        return np.sqrt(axes[:, 1] * axes[:, 2])
+        return np.sqrt(self._axis_lengths[:, 1] * self._axis_lengths[:, 2])
+
+    @cached_property
+    def longest_sigma(self) -> np.ndarray:
+        """(N,) float64 per record, its longest axis (scene units): what bounds its footprint."""
+        return self._axis_lengths[:, 2]
 
 
 #: Surfels per batch when building their records: keeps the float64 temporaries of the tangent

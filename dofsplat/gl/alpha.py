@@ -4,6 +4,7 @@ Its NumPy twin is ``dofsplat.reference.alpha.alpha_composite_pass``."""
 from dataclasses import dataclass
 
 import moderngl
+import numpy as np
 
 from dofsplat.constants import ALPHA_SLAB_LEVEL_RADIUS_PX, DISC_PROFILE_UNIT
 from dofsplat.disc_gather import lattice_area_table, level_sizes, slab_top_level
@@ -38,6 +39,34 @@ class AlphaTarget:
     def release(self) -> None:
         for obj in (self.fbo, self.image, self.depth):
             obj.release()
+
+
+#: A scissor box: (x, y, width, height) in a target's pixels, from its lower left corner.
+Box = tuple[int, int, int, int]
+
+
+def _gather_box(slabs: AlphaSlabs, index: int, view: View) -> Box:
+    """The view's pixels that slab ``index``'s discs can reach: the box of its unblurred
+    footprints (AlphaSlabs.bounds_px) grown by its largest CoC radius and a pixel, clipped to
+    the view (empty when it lies outside)."""
+    x0, y0, x1, y1 = slabs.bounds_px[index]
+    grow = float(slabs.coc_px_max[index]) + 1.0
+    left, bottom = (int(np.clip(np.floor(v - grow), 0, n))
+                    for v, n in ((x0, view.width), (y0, view.height)))
+    right, top = (int(np.clip(np.ceil(v + grow), 0, n))
+                  for v, n in ((x1, view.width), (y1, view.height)))
+    return left, bottom, max(right - left, 0), max(top - bottom, 0)
+
+
+def _level_box(box: Box, level: int, guard_px: int, size: tuple[int, int]) -> Box:
+    """The texels of pyramid level ``level`` (of ``size``) that the view pixels of ``box``
+    interpolate between: the box in the banded image over 2^level, a texel more a side."""
+    scale = 2 ** level
+    x, y, w, h = box
+    left, bottom = max((x + guard_px) // scale - 1, 0), max((y + guard_px) // scale - 1, 0)
+    right = min(-(-(x + w + guard_px) // scale) + 1, size[0])
+    top = min(-(-(y + h + guard_px) // scale) + 1, size[1])
+    return left, bottom, max(right - left, 0), max(top - bottom, 0)
 
 
 @dataclass
@@ -157,22 +186,29 @@ class AlphaPass:
         return self._slab_targets[key]
 
     def _render(self, program: moderngl.Program, fbo: moderngl.Framebuffer,
-                textures: tuple[moderngl.Texture, ...], values: dict[str, object]) -> None:
-        """One full-screen pass of ``program`` into ``fbo``, ``textures`` on units 0, 1, ..."""
+                textures: tuple[moderngl.Texture, ...], values: dict[str, object],
+                box: Box | None = None) -> None:
+        """One full-screen pass of ``program`` into ``fbo`` (only its pixels in ``box``),
+        ``textures`` on units 0, 1, ..."""
+        fbo.scissor = box
         fbo.use()
         for unit, texture in enumerate(textures):
             texture.use(location=unit)
         set_uniforms(program, values)
         self._fullscreen[program].render(moderngl.TRIANGLES, vertices=3)
+        fbo.scissor = None
 
     def _blur_slab(self, scratch: SlabTargets, turn: int, after_slab: bool, reach_px: float,
-                   view: View, guard_px: int) -> None:
+                   view: View, guard_px: int, box: Box) -> None:
         """The slab's pinhole image (scratch turn ``turn``) spread by its CoC discs into the
         view's sums ``scratch.sums_fbos[turn]``, on its pyramid (twin:
         dofsplat.reference.alpha.slab_blur): sources, then per level its fields prepared and
-        gathered (a coarse level's interpolated and added to the sums) and the next level."""
+        gathered (a coarse level's interpolated and added to the sums) and the next level.
+        The gathers and the sums run in ``box`` only (the sums cleared elsewhere), the view
+        pixels the slab's discs can reach."""
         ctx = self.ctx
         ctx.disable(moderngl.BLEND)
+        scratch.sums_fbos[turn].clear(0.0, 0.0, 0.0, 0.0)
         top = slab_top_level(reach_px)
         lens = {"coc_per_inverse_depth": view.coc_per_inverse_depth,
                 "inverse_focus": view.inverse_focus, "top_level": top}
@@ -187,14 +223,15 @@ class AlphaPass:
             reach = min(2.0 * ALPHA_SLAB_LEVEL_RADIUS_PX, reach_px / 2.0 ** level)
             if level == 0:
                 self._render(self.gather, scratch.sums_fbos[turn], current.prepared,
-                             {"origin": guard_px, "reach": reach})
+                             {"origin": guard_px, "reach": reach}, box)
             else:
                 self._render(self.gather, current.gathered_fbo, current.prepared,
-                             {"origin": 0, "reach": reach})
+                             {"origin": 0, "reach": reach},
+                             _level_box(box, level, guard_px, current.gathered[0].size))
                 ctx.enable(moderngl.BLEND)
                 ctx.blend_func = moderngl.ONE, moderngl.ONE
                 self._render(self.upsample, scratch.sums_fbos[turn], current.gathered,
-                             {"level": level, "guard_px": guard_px})
+                             {"level": level, "guard_px": guard_px}, box)
                 ctx.disable(moderngl.BLEND)
             if level < top:
                 self._render(self.downsample, scratch.levels[level + 1].sums_fbo,
@@ -239,16 +276,14 @@ class AlphaPass:
             ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
             setup.draw_quads(self.program, banded_values)
+            box = _gather_box(slabs, index, view)
             self._blur_slab(scratch, turn, after_slab, float(slabs.coc_px_max[index]), view,
-                            guard)
-            target.fbo.use()
+                            guard, box)
             ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
-            scratch.colors[turn].use(location=0)
-            scratch.depth.use(location=1)
-            scratch.colors[1 - turn].use(location=2)
-            set_uniforms(self.resolve, {"after_slab": after_slab})
-            self._fullscreen[self.resolve].render(moderngl.TRIANGLES, vertices=3)
+            self._render(self.resolve, target.fbo,
+                         (scratch.colors[turn], scratch.depth, scratch.colors[1 - turn]),
+                         {"after_slab": after_slab}, box)
             turn, after_slab = 1 - turn, True
         target.fbo.use()
         # The background under the splats: colour weighted by 1 - A, the opacity A kept.
