@@ -346,6 +346,12 @@ ALPHA_SLAB_LEVEL_RADIUS_PX = 6.0
 #: its level's radii (a linear share), so that no edge shows where the radius crosses a level.
 ALPHA_SLAB_LEVEL_BLEND = 0.25
 
+#: A slab level's gather reaches, at each texel, only as far as the widest disc of the
+#: ALPHA_SLAB_REACH_TILE x ALPHA_SLAB_REACH_TILE tiles of sources around it
+#: (alpha_slab_reach.frag): near the focus plane most of a slab's discs are far smaller than
+#: its largest. The image is the same (a disc reaches no further than its radius).
+ALPHA_SLAB_REACH_TILE = 8
+
 GLSL_DEFINES: dict[str, float | int] = {
     "KERNEL_CUTOFF_SIGMA": KERNEL_CUTOFF_SIGMA,
     "KERNEL_TRUNCATED_MASS": KERNEL_TRUNCATED_MASS,
@@ -387,6 +393,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "DISC_AREA_STEP": DISC_AREA_STEP,
     "ALPHA_SLAB_LEVEL_RADIUS_PX": ALPHA_SLAB_LEVEL_RADIUS_PX,
     "ALPHA_SLAB_LEVEL_BLEND": ALPHA_SLAB_LEVEL_BLEND,
+    "ALPHA_SLAB_REACH_TILE": ALPHA_SLAB_REACH_TILE,
 }
 # The spherical-harmonic basis of captures (dofsplat.captures.sh) and the sRGB decode
 # (dofsplat.colour), defined there: splat.vert evaluates capture colours with them.

@@ -146,6 +146,12 @@ def _view_depths(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.nda
     return -(position @ m[2, :3] + m[2, 3])
 
 
+def _eye_positions(splat_set: SplatSet, indices: np.ndarray, view: View) -> np.ndarray:
+    """(N, 3) float64 view-space positions (the view depth is -z)."""
+    m = view.view_from_local
+    return splat_set.splats["position"][indices].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
 @dataclass
 class AlphaSlabs:
     """How a blurred alpha view composites its sorted draw list: as segments of consecutive
@@ -155,8 +161,8 @@ class AlphaSlabs:
     ``coc_px_max[i]``: the largest CoC radius (px) of the segment's splats, the reach of a
     slab's gather (POSTFILTER_MIN_RADIUS_PX to POSTFILTER_MAX_RADIUS_PX). ``bounds_px[i]``:
     (x0, y0, x1, y1), GL pixel coordinates, a box that holds every unblurred footprint of the
-    segment's splats (footprint_bounds_px()): outside it, grown by its reach, a slab's pinhole
-    image and so its gather are empty."""
+    segment's splats (segment_footprint_bounds_px()): outside it, grown by its reach, a
+    slab's pinhole image and so its gather are empty."""
 
     starts: np.ndarray  # int64, ascending, from 0
     summed: np.ndarray  # bool, one per segment
@@ -186,27 +192,30 @@ class AlphaSlabs:
         return np.where(np.repeat(self.summed, counts), ids, -1)
 
 
-#: footprint_bounds_px() widens a splat's projected longest sigma by this factor against the
+#: segment_footprint_bounds_px() widens a splat's projected longest sigma by this factor against the
 #: perspective's stretch off the view axis (1 / cos^2 of the angle, 1.3 at the corner of a
 #: 60-degree view) and adds this margin (px).
 FOOTPRINT_BOUND_FACTOR = 1.5
 FOOTPRINT_BOUND_MARGIN_PX = 2.0
 
 
-def footprint_bounds_px(splat_set: SplatSet, order: np.ndarray, view: View) -> np.ndarray:
-    """(N, 4) per entry of ``order``, (x0, y0, x1, y1) in GL pixel coordinates: a box around
-    its unblurred screen footprint, its centre plus KERNEL_CUTOFF_SIGMA times its longest
-    sigma projected at its depth (widened by FOOTPRINT_BOUND_FACTOR) and the prefilter's,
-    plus FOOTPRINT_BOUND_MARGIN_PX."""
-    m = view.view_from_local
-    eye = splat_set.splats["position"][order].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+def segment_footprint_bounds_px(splat_set: SplatSet, order: np.ndarray, eye: np.ndarray,
+                                starts: np.ndarray, view: View) -> np.ndarray:
+    """(segments, 4), per segment of ``order`` from ``starts`` on, (x0, y0, x1, y1) in GL pixel
+    coordinates: a box around its entries' unblurred screen footprints, each its centre plus
+    KERNEL_CUTOFF_SIGMA times its longest sigma projected at its depth (widened by
+    FOOTPRINT_BOUND_FACTOR) and the prefilter's, plus FOOTPRINT_BOUND_MARGIN_PX. ``eye``: the
+    entries' view-space positions."""
     depth = np.maximum(-eye[:, 2], view.near)
-    centre = (0.5 * np.array([view.width, view.height])
-              + view.eta * (eye[:, :2] / depth[:, None] + view.lens_shift))
     sigma_px = FOOTPRINT_BOUND_FACTOR * view.eta * splat_set.longest_sigma[order] / depth
     reach = (KERNEL_CUTOFF_SIGMA * np.sqrt(sigma_px**2 + view.prefilter_variance)
-             + FOOTPRINT_BOUND_MARGIN_PX)[:, None]
-    return np.concatenate([centre - reach, centre + reach], axis=1)
+             + FOOTPRINT_BOUND_MARGIN_PX)
+    box = []
+    for axis, size in enumerate((view.width, view.height)):
+        centre = 0.5 * size + view.eta * (eye[:, axis] / depth + view.lens_shift[axis])
+        box.append((np.minimum.reduceat(centre - reach, starts),
+                    np.maximum.reduceat(centre + reach, starts)))
+    return np.stack([box[0][0], box[1][0], box[0][1], box[1][1]], axis=1)
 
 
 def typical_footprint_px(splat_set: SplatSet, order: np.ndarray, depth: np.ndarray,
@@ -240,7 +249,8 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
     every cut by that fraction of a slab: the renderer cuts at 0; tools/alpha_blur_variants.py
     measures how much the image depends on where the cuts fall (docs/captures.md).
     """
-    depth = _view_depths(splat_set, order, view)
+    eye = _eye_positions(splat_set, order, view)
+    depth = -eye[:, 2]
     f = view.inverse_focus
     coc_px = view.coc_per_inverse_depth * np.abs(1.0 / depth - f)
     sharp = coc_px < ALPHA_SHARP_FOOTPRINTS * typical_footprint_px(splat_set, order, depth, view)
@@ -268,12 +278,8 @@ def alpha_slabs(splat_set: SplatSet, order: np.ndarray, view: View,
     starts = np.flatnonzero(change)
     coc_px_max = np.clip(np.maximum.reduceat(coc_px, starts), POSTFILTER_MIN_RADIUS_PX,
                          POSTFILTER_MAX_RADIUS_PX)
-    bounds = footprint_bounds_px(splat_set, order, view)
-    box = np.stack([np.minimum.reduceat(bounds[:, 0], starts),
-                    np.minimum.reduceat(bounds[:, 1], starts),
-                    np.maximum.reduceat(bounds[:, 2], starts),
-                    np.maximum.reduceat(bounds[:, 3], starts)], axis=1)
-    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts], coc_px_max, box)
+    return AlphaSlabs(starts.astype(np.int64), ~sharp[starts], coc_px_max,
+                      segment_footprint_bounds_px(splat_set, order, eye, starts, view))
 
 
 def guard_banded(view: View, guard_px: int) -> View:

@@ -11,8 +11,24 @@
 
 uniform sampler2D prepared_color;  // k (sum C, sum A)
 uniform sampler2D prepared_depth;  // (k sum A z, k sum A t, radius in texels, 0)
+uniform sampler2D reach_tiles;     // the widest disc of each tile (alpha_slab_reach.frag)
 uniform int origin;
 uniform float reach;               // the largest disc radius of the level (texels)
+
+// How far this texel's gather must reach: the widest disc of the tiles within `reach` of it.
+float local_reach(ivec2 texel) {
+    int k = int(ceil(reach + 0.5)) - 1;
+    ivec2 tiles = textureSize(reach_tiles, 0);
+    ivec2 low = max((texel - k) / ALPHA_SLAB_REACH_TILE, ivec2(0));
+    ivec2 high = min((texel + k) / ALPHA_SLAB_REACH_TILE, tiles - 1);
+    float widest = 0.0;
+    for (int y = low.y; y <= high.y; ++y) {
+        for (int x = low.x; x <= high.x; ++x) {
+            widest = max(widest, texelFetch(reach_tiles, ivec2(x, y), 0).r);
+        }
+    }
+    return min(widest, reach);
+}
 
 layout(location = 0) out vec4 out_color;  // (sum w C, sum w A)
 layout(location = 1) out vec4 out_depth;  // (sum w A z, sum w A t, 0, 0)
@@ -20,8 +36,14 @@ layout(location = 1) out vec4 out_depth;  // (sum w A z, sum w A t, 0, 0)
 void main() {
     ivec2 size = textureSize(prepared_color, 0);
     ivec2 texel = ivec2(gl_FragCoord.xy) + origin;
-    float reach2 = (reach + 0.5) * (reach + 0.5);  // disc_cover > 0 needs dist < r + 1/2
-    int k = int(ceil(reach + 0.5)) - 1;
+    float widest = local_reach(texel);
+    if (widest <= 0.0) {  // no source near: nothing to gather
+        out_color = vec4(0.0);
+        out_depth = vec4(0.0);
+        return;
+    }
+    float reach2 = (widest + 0.5) * (widest + 0.5);  // disc_cover > 0 needs dist < r + 1/2
+    int k = int(ceil(widest + 0.5)) - 1;
     vec4 color_sums = vec4(0.0);
     vec2 depth_sums = vec2(0.0);
     for (int dy = max(-k, -texel.y); dy <= min(k, size.y - 1 - texel.y); ++dy) {

@@ -6,7 +6,11 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from dofsplat.constants import ALPHA_SLAB_LEVEL_RADIUS_PX, DISC_PROFILE_UNIT
+from dofsplat.constants import (
+    ALPHA_SLAB_LEVEL_RADIUS_PX,
+    ALPHA_SLAB_REACH_TILE,
+    DISC_PROFILE_UNIT,
+)
 from dofsplat.disc_gather import lattice_area_table, level_sizes, slab_top_level
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.passes import QUAD_STAGES, SetupPass, SetupSpan, view_uniforms
@@ -73,7 +77,8 @@ def _level_box(box: Box, level: int, guard_px: int, size: tuple[int, int]) -> Bo
 class SlabLevel:
     """One level of a depth slab's pyramid (RGBA32F pairs at the level's size): its sums
     (C, A) and (A z, A t, 0, 0), the fields it spreads (alpha_slab_prepare.frag) and, above
-    level 0 (whose gather lands in the view's sums), what its gather received."""
+    level 0 (whose gather lands in the view's sums), what its gather received; and the widest
+    disc of each tile of its sources (alpha_slab_reach.frag)."""
 
     sums: tuple[moderngl.Texture, moderngl.Texture]
     sums_fbo: moderngl.Framebuffer
@@ -81,10 +86,12 @@ class SlabLevel:
     prepared_fbo: moderngl.Framebuffer
     gathered: tuple[moderngl.Texture, moderngl.Texture] | None
     gathered_fbo: moderngl.Framebuffer | None
+    reach_tiles: moderngl.Texture  # R32F, a texel per ALPHA_SLAB_REACH_TILE^2 texels
+    reach_fbo: moderngl.Framebuffer
 
     def release(self) -> None:
-        for obj in (self.sums_fbo, self.prepared_fbo, self.gathered_fbo, *self.sums,
-                    *self.prepared, *(self.gathered or ())):
+        for obj in (self.sums_fbo, self.prepared_fbo, self.gathered_fbo, self.reach_fbo,
+                    *self.sums, *self.prepared, *(self.gathered or ()), self.reach_tiles):
             if obj is not None:
                 obj.release()
 
@@ -122,24 +129,25 @@ class AlphaPass:
     (dofsplat.pipeline.alpha_slabs): a run of sharp splats is drawn the same way; a depth slab
     is drawn unblurred, the same way, into a guard-banded scratch image (its own pinhole
     image), which the slab passes spread by each pixel's CoC disc on a pyramid (_blur_slab:
-    alpha_slab_sources, _prepare, _gather, _upsample, _downsample.frag); the gathered sums
-    are composited as one (alpha_slab_resolve.frag; right behind another slab, the share of it
-    beside that one in the pinhole view added to it, not composited "over" it: its seam)."""
+    alpha_slab_sources, _prepare, _reach, _gather, _upsample, _downsample.frag); the gathered
+    sums are composited as one (alpha_slab_resolve.frag; right behind another slab, the share
+    of it beside that one in the pinhole view added to it, not composited "over" it: its
+    seam)."""
 
     def __init__(self, ctx: moderngl.Context, disc_profile: moderngl.Texture) -> None:
         self.ctx = ctx
         self.disc_profile = disc_profile
         self.program = load_program(ctx, fragment="alpha_composite.frag", **QUAD_STAGES)
-        (self.sources, self.downsample, self.prepare, self.gather, self.upsample, self.resolve,
-         self.background) = (
+        (self.sources, self.downsample, self.prepare, self.reach, self.gather, self.upsample,
+         self.resolve, self.background) = (
             load_program(ctx, vertex="fullscreen.vert", fragment=f"{name}.frag")
             for name in ("alpha_slab_sources", "alpha_slab_downsample", "alpha_slab_prepare",
-                         "alpha_slab_gather", "alpha_slab_upsample", "alpha_slab_resolve",
-                         "alpha_background"))
+                         "alpha_slab_reach", "alpha_slab_gather", "alpha_slab_upsample",
+                         "alpha_slab_resolve", "alpha_background"))
         self._fullscreen = {program: ctx.vertex_array(program, [])
                             for program in (self.sources, self.downsample, self.prepare,
-                                            self.gather, self.upsample, self.resolve,
-                                            self.background)}
+                                            self.reach, self.gather, self.upsample,
+                                            self.resolve, self.background)}
         table = lattice_area_table()
         self.lattice_area = ctx.texture((len(table), 1), 1, table.tobytes(), dtype="f4")
         self.lattice_area.filter = (moderngl.NEAREST, moderngl.NEAREST)
@@ -147,7 +155,8 @@ class AlphaPass:
         for program in (self.downsample, self.prepare, self.upsample):
             set_uniforms(program, {"level_color": 0, "level_depth": 1})
         set_uniforms(self.prepare, {"lattice_area_table": 3})
-        set_uniforms(self.gather, {"prepared_color": 0, "prepared_depth": 1})
+        set_uniforms(self.reach, {"prepared_color": 0, "prepared_depth": 1})
+        set_uniforms(self.gather, {"prepared_color": 0, "prepared_depth": 1, "reach_tiles": 2})
         set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2})
         self._targets: dict[tuple[int, int], AlphaTarget] = {}
         self._slab_targets: dict[tuple[int, int, int], SlabTargets] = {}
@@ -176,8 +185,12 @@ class AlphaPass:
             levels = []
             for level, level_size in enumerate(level_sizes(banded, slab_top_level(guard_px))):
                 gathered, gathered_fbo = self._pair(level_size) if level else (None, None)
+                tiles = self.ctx.texture(tuple(-(-n // ALPHA_SLAB_REACH_TILE)
+                                               for n in level_size), 1, dtype="f4")
+                tiles.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 levels.append(SlabLevel(*self._pair(level_size), *self._pair(level_size),
-                                        gathered, gathered_fbo))
+                                        gathered, gathered_fbo, tiles,
+                                        self.ctx.framebuffer([tiles])))
             colors, depth = (self._texture(size), self._texture(size)), self._texture(size)
             self._slab_targets[key] = SlabTargets(
                 tuple(p[0][0] for p in pinholes), tuple(p[0][1] for p in pinholes),
@@ -220,12 +233,14 @@ class AlphaPass:
             current = scratch.levels[level]
             self._render(self.prepare, current.prepared_fbo, current.sums,
                          {**lens, "level": level})
+            self._render(self.reach, current.reach_fbo, current.prepared, {})
             reach = min(2.0 * ALPHA_SLAB_LEVEL_RADIUS_PX, reach_px / 2.0 ** level)
+            sources = (*current.prepared, current.reach_tiles)
             if level == 0:
-                self._render(self.gather, scratch.sums_fbos[turn], current.prepared,
+                self._render(self.gather, scratch.sums_fbos[turn], sources,
                              {"origin": guard_px, "reach": reach}, box)
             else:
-                self._render(self.gather, current.gathered_fbo, current.prepared,
+                self._render(self.gather, current.gathered_fbo, sources,
                              {"origin": 0, "reach": reach},
                              _level_box(box, level, guard_px, current.gathered[0].size))
                 ctx.enable(moderngl.BLEND)
