@@ -340,7 +340,8 @@ DISC_AREA_STEP = 1.0 / 64.0
 #: 32 px and .splat at 32 px: 3 px -0.62 / -0.09 / -0.22 dB, 4 px -0.34 / -0.12 / -0.04, 6 px
 #: 0.00 / +0.05 / -0.01, 8 px 0.00 / -0.02 / -0.01. The 3DGS sample's blurred frame at 400x300
 #: (largest CoC 23 px), llvmpipe, 2 cores: 1233 ms on one level, 253 ms at 6 px (tools/
-#: ab_frames.py; 4 px and 3 px some 30 % faster still, the gather of level 0 the bulk of it).
+#: ab_frames.py; 4 px and 3 px some 30 % faster still, the gather of level 0 the bulk of it;
+#: measured before ALPHA_SLAB_REACH_TILE, which took the frame to 177 ms).
 ALPHA_SLAB_LEVEL_RADIUS_PX = 6.0
 #: ... and a pixel moves up to the next level over the last ALPHA_SLAB_LEVEL_BLEND octave of
 #: its level's radii (a linear share), so that no edge shows where the radius crosses a level.
