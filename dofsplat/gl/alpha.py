@@ -178,8 +178,13 @@ class AlphaPass:
         return pair, self.ctx.framebuffer(list(pair))
 
     def _slab_target(self, size: tuple[int, int], guard_px: int) -> SlabTargets:
+        """The slab scratch for this view size and guard band; one is kept (the guard follows
+        the aperture, which the viewer's slider changes frame by frame)."""
         key = (*size, guard_px)
         if key not in self._slab_targets:
+            for old in self._slab_targets.values():
+                old.release()
+            self._slab_targets.clear()
             banded = (size[0] + 2 * guard_px, size[1] + 2 * guard_px)
             pinholes = (self._pair(banded), self._pair(banded))
             levels = []
