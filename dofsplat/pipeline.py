@@ -192,10 +192,7 @@ class AlphaSlabs:
         return np.where(np.repeat(self.summed, counts), ids, -1)
 
 
-#: segment_footprint_bounds_px() widens a splat's projected longest sigma by this factor against the
-#: perspective's stretch off the view axis (1 / cos^2 of the angle, 1.3 at the corner of a
-#: 60-degree view) and adds this margin (px).
-FOOTPRINT_BOUND_FACTOR = 1.5
+#: segment_footprint_bounds_px() adds this margin (px) to a footprint's bound.
 FOOTPRINT_BOUND_MARGIN_PX = 2.0
 
 
@@ -203,11 +200,13 @@ def segment_footprint_bounds_px(splat_set: SplatSet, order: np.ndarray, eye: np.
                                 starts: np.ndarray, view: View) -> np.ndarray:
     """(segments, 4), per segment of ``order`` from ``starts`` on, (x0, y0, x1, y1) in GL pixel
     coordinates: a box around its entries' unblurred screen footprints, each its centre plus
-    KERNEL_CUTOFF_SIGMA times its longest sigma projected at its depth (widened by
-    FOOTPRINT_BOUND_FACTOR) and the prefilter's, plus FOOTPRINT_BOUND_MARGIN_PX. ``eye``: the
-    entries' view-space positions."""
+    KERNEL_CUTOFF_SIGMA times the largest sigma its projection can have and the prefilter's,
+    plus FOOTPRINT_BOUND_MARGIN_PX. ``eye``: the entries' view-space positions. The projection's
+    Jacobian (eta / z) [I | -p], p = (x, y) / z, stretches a length by at most
+    (eta / z) sqrt(1 + |p|^2), so that times the longest axis bounds the footprint's sigma."""
     depth = np.maximum(-eye[:, 2], view.near)
-    sigma_px = FOOTPRINT_BOUND_FACTOR * view.eta * splat_set.longest_sigma[order] / depth
+    slope2 = (eye[:, 0] ** 2 + eye[:, 1] ** 2) / depth**2
+    sigma_px = view.eta * splat_set.longest_sigma[order] * np.sqrt(1.0 + slope2) / depth
     reach = (KERNEL_CUTOFF_SIGMA * np.sqrt(sigma_px**2 + view.prefilter_variance)
              + FOOTPRINT_BOUND_MARGIN_PX)
     box = []
