@@ -39,11 +39,14 @@ from dofsplat.errors import DofsplatError
 from dofsplat.io import model_kind
 from dofsplat.pipeline import (
     alpha_slabs,
+    guard_banded,
     method_views,
+    pinhole_of,
     typical_footprint_px,
 )
 from dofsplat.reference import render_reference, splat_setup
-from dofsplat.reference.render import alpha_order, render_view
+from dofsplat.reference.passes import rasterize
+from dofsplat.reference.render import alpha_order, alpha_screen_splats, render_view
 from dofsplat.scene import Model, Scene
 from dofsplat.scene.camera import Camera, Lens
 from dofsplat.scene.config import apply_overrides
@@ -260,6 +263,32 @@ def test_alpha_slabs_cut_the_sorted_list_by_depth(captures, focus):
     assert np.array_equal(ids < 0, sharp)
     empty = alpha_slabs(splat_set, order[:0], view)  # nothing in view: no segment
     assert empty.segments(0) == [] and len(empty.slab_of(0)) == 0
+
+
+@pytest.mark.parametrize("fov_y", [40.0, 120.0])
+def test_slab_boxes_hold_their_pinhole_fragments(captures, fov_y):
+    """Every fragment of a slab's pinhole image (the twin's rasterizer, over the guard band)
+    lies inside the slab's box (AlphaSlabs.bounds_px), which the GL pass scissors its gathers
+    and resolve to, grown by the slab's reach: also in a 120-degree view from close by, whose
+    corners stretch the footprints; and the boxes are tighter than the view where a slab
+    covers part of it."""
+    camera = dict(CAMERA, position=[0.9, 0.7, 1.1], look_at=[1.4, 0.4, -0.6], fov_y=fov_y)
+    scene = make_scene({"camera": camera, "lens": {"aperture_radius": 0.05, "focus_distance": 1.5},
+                        "model": [{"file": str(captures["3dgs"])}]})
+    splat_set = scene_splats(scene)
+    view = method_views(scene, splat_set.anchor, "splat", 1)[0]
+    order = alpha_order(splat_set, view)
+    slabs = alpha_slabs(splat_set, order, view)
+    guard = slabs.guard_px
+    banded = guard_banded(pinhole_of(view), guard)
+    frags = rasterize(alpha_screen_splats(splat_set, banded, order), banded)
+    segment = slabs.slab_of(len(order))[frags.splat]
+    inside = segment >= 0
+    x = frags.pixel[inside] % banded.width - guard + 0.5
+    y = frags.pixel[inside] // banded.width - guard + 0.5
+    box = slabs.bounds_px[segment[inside]]
+    assert inside.sum() > 1000
+    assert np.all((x >= box[:, 0]) & (x <= box[:, 2]) & (y >= box[:, 1]) & (y <= box[:, 3]))
 
 
 def test_blurred_view_of_nothing(renderer, captures):
