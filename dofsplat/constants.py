@@ -350,7 +350,9 @@ ALPHA_SLAB_LEVEL_BLEND = 0.25
 #: A slab level's gather reaches, at each texel, only as far as the widest disc of the
 #: ALPHA_SLAB_REACH_TILE x ALPHA_SLAB_REACH_TILE tiles of sources around it
 #: (alpha_slab_reach.frag): near the focus plane most of a slab's discs are far smaller than
-#: its largest. The image is the same (a disc reaches no further than its radius).
+#: its largest. The image is the same (a disc reaches no further than its radius). Blurred
+#: frames at 400x300 (tools/ab_frames.py, one run): 3DGS / .splat samples 140 / 149 ms at 8,
+#: 153 / 148 at 4, 158 / 167 at 16; 398 / 270 without the tiles (and the slab boxes).
 ALPHA_SLAB_REACH_TILE = 8
 
 GLSL_DEFINES: dict[str, float | int] = {
