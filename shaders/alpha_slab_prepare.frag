@@ -1,7 +1,8 @@
 // What one level of a depth slab's pyramid spreads (AlphaPass; NumPy twin: dofsplat.reference.
 // alpha.slab_prepare): each texel's sums less the share that moves up a level, over the
 // lattice area of its disc, and the disc's radius in texels (its CoC radius over 2^level, at
-// least POSTFILTER_MIN_RADIUS_PX), so that the gather's inner loop is two fetches.
+// least POSTFILTER_MIN_RADIUS_PX; 0 where it spreads nothing), so that the gather's inner loop
+// is two fetches.
 #define SLAB_LEVELS 1
 #define LATTICE_AREA_TABLE 1
 #include "disc_gather.glsl"
@@ -24,5 +25,7 @@ void main() {
     float radius = max(radius_px / exp2(float(level)), POSTFILTER_MIN_RADIUS_PX);
     float k = (1.0 - level_up_share(radius_px, level, top_level)) / lattice_area(radius);
     out_color = k * color;
-    out_depth = vec4(k * depth.rg, radius, 0.0);
+    // Radius 0 where the texel spreads nothing (empty, or moved up whole): the reach tiles
+    // (alpha_slab_reach.frag) take the largest radius of what is spread.
+    out_depth = vec4(k * depth.rg, out_color.a > 0.0 ? radius : 0.0, 0.0);
 }

@@ -1,10 +1,26 @@
 // The soft-edged CoC disc an image-space gather spreads a pixel over (postfilter.frag,
-// alpha_slab_gather.frag; NumPy twin: dofsplat.disc_gather).
+// alpha_slab_gather.frag; NumPy twin: dofsplat.disc_gather), and the tile bound of its reach.
 
 // Weight of a disc of radius r at distance `dist` of its centre: 1 inside r - 1/2, 0 beyond
 // r + 1/2, linear in between (a soft 1-px edge, so the blur does not alias as r varies).
 float disc_cover(float dist, float r) {
     return clamp(r + 0.5 - dist, 0.0, 1.0);
+}
+
+// The largest value of component `component` of `radii` over the tile_px x tile_px texels of
+// tile `tile` (clipped at the texture's edge): the widest disc a tile holds, which bounds how
+// far a gather near it must reach (postfilter.frag's STAGE_TILE_MAX, alpha_slab_reach.frag).
+float largest_in_tile(sampler2D radii, ivec2 tile, int tile_px, int component) {
+    ivec2 size = textureSize(radii, 0);
+    ivec2 first = tile * tile_px;
+    ivec2 last = min(first + tile_px, size) - 1;
+    float largest = 0.0;
+    for (int y = first.y; y <= last.y; ++y) {
+        for (int x = first.x; x <= last.x; ++x) {
+            largest = max(largest, texelFetch(radii, ivec2(x, y), 0)[component]);
+        }
+    }
+    return largest;
 }
 
 #ifdef LATTICE_AREA_TABLE

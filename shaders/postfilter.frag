@@ -52,15 +52,7 @@ void main() {
 uniform sampler2D coc;  // (inverse depth, radius) per pixel
 
 void main() {
-    ivec2 size = textureSize(coc, 0);
-    ivec2 first = ivec2(gl_FragCoord.xy) * POSTFILTER_TILE_PX;
-    ivec2 last = min(first + POSTFILTER_TILE_PX, size) - 1;
-    float largest = 0.0;
-    for (int y = first.y; y <= last.y; ++y) {
-        for (int x = first.x; x <= last.x; ++x) {
-            largest = max(largest, texelFetch(coc, ivec2(x, y), 0).g);
-        }
-    }
+    float largest = largest_in_tile(coc, ivec2(gl_FragCoord.xy), POSTFILTER_TILE_PX, 1);
     out_value = vec4(largest, 0.0, 0.0, 0.0);
 }
 

@@ -155,7 +155,7 @@ class AlphaPass:
         for program in (self.downsample, self.prepare, self.upsample):
             set_uniforms(program, {"level_color": 0, "level_depth": 1})
         set_uniforms(self.prepare, {"lattice_area_table": 3})
-        set_uniforms(self.reach, {"prepared_color": 0, "prepared_depth": 1})
+        set_uniforms(self.reach, {"prepared_depth": 1})
         set_uniforms(self.gather, {"prepared_color": 0, "prepared_depth": 1, "reach_tiles": 2})
         set_uniforms(self.resolve, {"slab_color": 0, "slab_depth": 1, "previous_color": 2})
         self._targets: dict[tuple[int, int], AlphaTarget] = {}

@@ -107,12 +107,13 @@ def slab_prepare(sums: np.ndarray, view: View, level: int,
                  top_level: int) -> tuple[np.ndarray, np.ndarray]:
     """What a level spreads (twin of alpha_slab_prepare.frag): each texel's sums less its
     share moved up, over the lattice area of its disc, and that disc's radius in texels
-    (its CoC radius over 2^level, at least POSTFILTER_MIN_RADIUS_PX). Returns (h, w, 6)
-    fields and (h, w) radii."""
+    (its CoC radius over 2^level, at least POSTFILTER_MIN_RADIUS_PX; 0 where it spreads
+    nothing). Returns (h, w, 6) fields and (h, w) radii."""
     radius_px = _radius_px(sums, view)
     radius = np.maximum(radius_px / 2.0 ** level, POSTFILTER_MIN_RADIUS_PX)
     kept = 1.0 - level_up_share(radius_px, level, top_level)
-    return sums * (kept / lattice_area(radius))[..., None], radius
+    fields = sums * (kept / lattice_area(radius))[..., None]
+    return fields, np.where(fields[..., 3] > 0.0, radius, 0.0)
 
 
 def slab_gather(fields: np.ndarray, radius: np.ndarray, origin: int, shape: tuple[int, int],
@@ -123,7 +124,7 @@ def slab_gather(fields: np.ndarray, radius: np.ndarray, origin: int, shape: tupl
     disc_cover(|i - j|, r_j) times j's prepared fields (slab_prepare()). Returns (h, w, 6)."""
     k = int(np.ceil(reach + 0.5)) - 1
     padded = np.pad(fields, ((k, k), (k, k), (0, 0)))
-    radius = np.pad(radius, k, constant_values=POSTFILTER_MIN_RADIUS_PX)
+    radius = np.pad(radius, k)
     sums = np.zeros((*shape, 6))
     for dy in range(-k, k + 1):
         for dx in range(-k, k + 1):
