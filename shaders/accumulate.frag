@@ -9,7 +9,9 @@
 #include "common.glsl"
 #include "splat_fragment.glsl"
 
-uniform sampler2D layer_bound[LAYERS_PER_PASS];  // the visibility bounds of this group's layers
+// The visibility bounds of this group's layers, layer i's in channel i: one layer's own bound,
+// or several gathered by layer_bounds.frag (one fetch instead of one per layer).
+uniform sampler2D layer_bounds;
 
 layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 
@@ -23,10 +25,10 @@ void main() {
     float depth = depth_range.x;
     float near_end = (depth - depth_range.y) / depth_scale;
     if (taken_by_earlier_layer(near_end)) discard;
-    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 bounds = texelFetch(layer_bounds, ivec2(gl_FragCoord.xy), 0);
     int layer = -1;
     for (int i = LAYERS_PER_PASS - 1; i >= 0; --i) {
-        if (near_end <= texelFetch(layer_bound[i], pixel, 0).r) layer = i;
+        if (near_end <= bounds[i]) layer = i;
     }
     if (layer < 0) discard;  // behind the last layer peeled
     float rho = fs_splat.amplitude * kernel_profile(r2) * lens_shear_weight();

@@ -4,10 +4,10 @@ render targets and read-backs take against what the machine has free, checked be
 
 The estimate counts what the renderer allocates per pixel (``dofsplat.gl.passes``: each layer's
 R32F bound, (sum rho c, sum rho) target and RGBA32F depth/opacity target, and the peel mask's
-targets the layers share; a blurred view's pinhole front layer; the RGBA32F resolve target;
-the postfilter's CoC and image targets) plus the host's read-back of the image. On llvmpipe
-all of it is host memory; on a GPU the targets are in its own memory, of which core GL
-tells nothing, so there the check is a conservative one.
+and the group bounds' targets the layers share; a blurred view's pinhole front layer; the
+RGBA32F resolve target; the postfilter's CoC and image targets) plus the host's read-back of the
+image. On llvmpipe all of it is host memory; on a GPU the targets are in its own memory, of which
+core GL tells nothing, so there the check is a conservative one.
 """
 
 import os
@@ -23,9 +23,10 @@ from dofsplat.scene import Scene
 
 #: Bytes per pixel of a layer's targets, less the (sum rho c, sum rho) one: R32F + RGBA32F.
 LAYER_FIXED_BYTES = 4 + 16
-#: What the layers share (dofsplat.gl.passes.LayerTargets): the R32F farthest near ends and the
-#: peel mask's 32-bit depth texture (its tiles, 1/256 of that, not counted).
-PEEL_MASK_BYTES = 4 + 4
+#: What the layers share (dofsplat.gl.passes.LayerTargets): the R32F farthest near ends, the
+#: peel mask's 32-bit depth texture (its tiles, 1/256 of that, not counted) and the RGBA32F
+#: bounds of the group accumulated next (counted even where a view never makes it).
+LAYERS_SHARED_BYTES = 4 + 4 + 16
 #: The resolve pass's RGBA32F image.
 RESOLVE_BYTES = 16
 #: The postfilter's RG32F CoC and RGBA32F image targets (its tile targets are 1/64 of that).
@@ -65,9 +66,9 @@ def frame_memory_bytes(width: int, height: int, layers: int, precision: str,
     the lens-visibility weight's pinhole front layer, a layer's and a peel mask's targets of
     its own (dofsplat.gl.lens_visibility)."""
     views = (ALPHA_TARGET_BYTES if alpha_compositing
-             else layers * layer_bytes(precision) + PEEL_MASK_BYTES)
+             else layers * layer_bytes(precision) + LAYERS_SHARED_BYTES)
     if pinhole_front:
-        views += layer_bytes(FRONT_PRECISION) + PEEL_MASK_BYTES
+        views += layer_bytes(FRONT_PRECISION) + LAYERS_SHARED_BYTES
     if alpha_compositing and method == "splat":
         views += ALPHA_SLAB_BYTES
     per_pixel = views + RESOLVE_BYTES + HOST_BYTES

@@ -202,8 +202,9 @@ class LayerTargets:
     (a key of COLOR_WEIGHT_DTYPES), made on first use, the framebuffers that accumulate a
     group of consecutive layers at once, and what the visibility passes share: the farthest
     near ends of the one run last (visibility.frag), the peel mask (a depth texture,
-    peel_mask.frag) attached to each layer's visibility framebuffer without depth writes, and
-    the mask's tiles (peel_tiles.frag)."""
+    peel_mask.frag) attached to each layer's visibility framebuffer without depth writes, the
+    mask's tiles (peel_tiles.frag), and the bounds of the group accumulated next, one layer's
+    in each channel (layer_bounds.frag; made on first use)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int],
                  precision: str = "float32") -> None:
@@ -218,6 +219,15 @@ class LayerTargets:
         self.mask_tiles_fbo = ctx.framebuffer([self.mask_tiles])
         for tex in (self.farthest_near_end, self.mask, self.mask_tiles):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._group_bounds: tuple[moderngl.Texture, moderngl.Framebuffer] | None = None
+
+    def group_bounds(self) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+        """The RGBA32F texture (and its framebuffer) of a group's gathered bounds."""
+        if self._group_bounds is None:
+            tex = self.ctx.texture(self.size, 4, dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._group_bounds = (tex, self.ctx.framebuffer([tex]))
+        return self._group_bounds
 
     def __getitem__(self, i: int) -> LayerTarget:
         while len(self.layers) <= i:
@@ -257,9 +267,9 @@ class LayerTargets:
                         layer.depth_opacity_range):
                 obj.release()
         for obj in (self.mask_fbo, self.mask, self.mask_tiles_fbo, self.mask_tiles,
-                    self.farthest_near_end):
+                    self.farthest_near_end, *(self._group_bounds or ())):
             obj.release()
-        self.layers, self._groups = [], {}
+        self.layers, self._groups, self._group_bounds = [], {}, None
 
 
 class LayerPasses:
@@ -283,6 +293,7 @@ class LayerPasses:
                                           fragment="peel_tiles.frag")
         self.mask_vao = ctx.vertex_array(self.mask_program, [])
         self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
+        self._bounds_arrays: dict[int, moderngl.VertexArray] = {}
 
     def _program(self, fragment: str, peel: bool, layers_per_pass: int = 0,
                  lens_visibility: bool = False, bounding_only: bool = False) -> moderngl.Program:
@@ -353,6 +364,25 @@ class LayerPasses:
         set_uniforms(self.tiles_program, {"peel_mask": 0})
         self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
 
+    def _group_bounds(self, targets: LayerTargets, first: int, count: int) -> moderngl.Texture:
+        """Layers first .. first + count - 1's bounds in one texture, layer first + i's in
+        channel i: a single layer's own, several gathered by layer_bounds.frag."""
+        if count == 1:
+            return targets[first].depth
+        if count not in self._bounds_arrays:
+            program = load_program(self.ctx, vertex="fullscreen.vert",
+                                   fragment="layer_bounds.frag",
+                                   defines={"LAYERS_PER_PASS": count})
+            set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32)})
+            self._bounds_arrays[count] = self.ctx.vertex_array(program, [])
+        texture, fbo = targets.group_bounds()
+        fbo.use()
+        self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        for i in range(count):
+            targets[first + i].depth.use(location=i)
+        self._bounds_arrays[count].render(moderngl.TRIANGLES, vertices=3)
+        return texture
+
     def unbounded(self, target: LayerTarget) -> None:
         """A layer without a bound: it takes every fragment the layers before it did not."""
         target.visibility_fbo.clear(EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH, EMPTY_DEPTH)
@@ -366,6 +396,7 @@ class LayerPasses:
         ctx = self.ctx
         program = self._program("accumulate.frag", first > 0, count, pinhole_front is not None,
                                 bounding_only)
+        bounds = self._group_bounds(targets, first, count)
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
@@ -373,16 +404,14 @@ class LayerPasses:
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        for i in range(count):
-            targets[first + i].depth.use(location=i)
+        bounds.use(location=0)
         if first > 0:
-            targets[first - 1].depth.use(location=count)
+            targets[first - 1].depth.use(location=1)
         self.disc_profile.use(location=DISC_PROFILE_UNIT)
         if pinhole_front is not None:
             pinhole_front.color_weight.use(location=LENS_VISIBILITY_COVERAGE_UNIT)
             pinhole_front.depth_opacity_range.use(location=LENS_VISIBILITY_DEPTH_UNIT)
-        set_uniforms(program, {"layer_bound": np.arange(count, dtype=np.int32),
-                               "previous_layer_depth": count,
+        set_uniforms(program, {"layer_bounds": 0, "previous_layer_depth": 1,
                                "disc_profile_table": DISC_PROFILE_UNIT,
                                "front_color_weight": LENS_VISIBILITY_COVERAGE_UNIT,
                                "front_depth_opacity_range": LENS_VISIBILITY_DEPTH_UNIT})

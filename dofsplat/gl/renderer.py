@@ -22,7 +22,7 @@ from dofsplat.gl.alpha import AlphaPass, AlphaTarget
 from dofsplat.gl.context import create_headless_context, gl_renderer, on_own_context
 from dofsplat.gl.geometry import SplatGeometry
 from dofsplat.gl.lens_visibility import LensVisibilityPass
-from dofsplat.gl.limits import PEEL_MASK_BYTES, RESOLVE_BYTES, check_frame_fits, layer_bytes
+from dofsplat.gl.limits import LAYERS_SHARED_BYTES, RESOLVE_BYTES, check_frame_fits, layer_bytes
 from dofsplat.gl.passes import (
     LayerPasses,
     LayerTarget,
@@ -307,10 +307,10 @@ class Renderer:
         precision = scene.render.accumulation_precision
         targets = self._targets
         same = targets is not None and (targets.size, targets.precision) == (size, precision)
-        layers = len(targets.layers) * layer_bytes(precision) + PEEL_MASK_BYTES if same else 0
+        layers = len(targets.layers) * layer_bytes(precision) + LAYERS_SHARED_BYTES if same else 0
         front = self.lens_visibility_pass.targets
         if front is not None and front.size == size:
-            layers += layer_bytes(front.precision) + PEEL_MASK_BYTES
+            layers += layer_bytes(front.precision) + LAYERS_SHARED_BYTES
         image = RESOLVE_BYTES if self.resolve_pass.has_target(size) else 0
         return size[0] * size[1] * (layers + image)
 
