@@ -25,13 +25,13 @@ def test_size_limits(size, reason):
 
 
 def test_frame_memory_counts_each_target():
-    # 2 float32 layers (4 + 16 + 16 bytes each) and their shared peel mask (4 + 4), the resolve
-    # target, the host's read-back
-    assert limits.frame_memory_bytes(10, 10, 2, "float32", "splat") == 100 * (72 + 8 + 16 + 80)
+    # 2 float32 layers (4 + 16 + 16 bytes each) and what they share (the peel mask's 4 + 4, the
+    # group bounds' 16), the resolve target, the host's read-back
+    assert limits.frame_memory_bytes(10, 10, 2, "float32", "splat") == 100 * (72 + 24 + 16 + 80)
     # float16 colour sums take 8 bytes a layer less; accum adds its float64 sum
-    assert limits.frame_memory_bytes(10, 10, 2, "float16", "accum") == 100 * (56 + 8 + 16 + 80
+    assert limits.frame_memory_bytes(10, 10, 2, "float16", "accum") == 100 * (56 + 24 + 16 + 80
                                                                              + 32)
-    assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 8 + 16
+    assert limits.frame_memory_bytes(10, 10, 1, "float32", "postfilter") == 100 * (36 + 24 + 16
                                                                                   + 80 + 24)
     # alpha compositing (captures): its two RGBA32F targets instead of layers, and under
     # "splat" the depth slabs' RGBA32F scratch targets (pinhole colour and depth, level 0's
@@ -41,10 +41,10 @@ def test_frame_memory_counts_each_target():
                                      alpha_compositing=True) == 100 * (32 + 16 + 80 + 32)
     assert limits.frame_memory_bytes(10, 10, 0, "float32", "splat",
                                      alpha_compositing=True) == 100 * (32 + 208 + 16 + 80)
-    # a blurred opaque view's pinhole front layer: a float32 layer and a peel mask of its own,
+    # a blurred opaque view's pinhole front layer: a float32 layer and shared targets of its own,
     # whatever the layers' precision
     assert limits.frame_memory_bytes(10, 10, 3, "float16", "splat",
-                                     pinhole_front=True) == 100 * (3 * 28 + 8 + 36 + 8 + 16 + 80)
+                                     pinhole_front=True) == 100 * (3 * 28 + 24 + 36 + 24 + 16 + 80)
 
 
 def test_memory_check():
@@ -77,10 +77,10 @@ def test_available_memory_is_read_from_meminfo(tmp_path, monkeypatch):
 
 def test_renderer_refuses_a_frame_that_does_not_fit(renderer, monkeypatch):
     monkeypatch.setattr(limits, "available_memory_bytes", lambda: 2**19)
-    # 2 layers and their peel mask, 176 bytes a pixel; a size no other test uses, so that the
+    # 2 layers and what they share, 192 bytes a pixel; a size no other test uses, so that the
     # shared renderer holds no targets of it (those would count as held already).
     scene = apply_overrides(make_scene(CARD_OVER_WALL), width=81, height=61)
-    with pytest.raises(DofsplatError, match=r"^image size 81x61 needs about 0\.8 MiB .* 0\.5 MiB"):
+    with pytest.raises(DofsplatError, match=r"^image size 81x61 needs about 0\.9 MiB .* 0\.5 MiB"):
         renderer.render(scene)
 
 
@@ -88,9 +88,9 @@ def test_targets_made_already_count_as_held(renderer, monkeypatch):
     """A second frame at the same size reuses the first one's targets: the machine's available
     memory no longer counts them, nor does the check."""
     scene = make_scene(CARD_OVER_WALL)
-    # 80x60: 2 layers (36 bytes a pixel each), their peel mask (8) and the image (16) made
+    # 80x60: 2 layers (36 bytes a pixel each), what they share (24) and the image (16) made
     renderer.render(scene)
-    needed, held = 80 * 60 * (2 * 36 + 8 + 16 + 80), 80 * 60 * (2 * 36 + 8 + 16)
+    needed, held = 80 * 60 * (2 * 36 + 24 + 16 + 80), 80 * 60 * (2 * 36 + 24 + 16)
     monkeypatch.setattr(limits, "available_memory_bytes", lambda: needed - held + 1)
     renderer.render(scene)
     with pytest.raises(DofsplatError, match=r"^image size 81x60 needs about"):
