@@ -16,21 +16,24 @@ uniform sampler2D layer_bounds;
 layout(location = 0) out vec4 out_layers[2 * LAYERS_PER_PASS];
 
 void main() {
+    // A fragment that adds nothing writes zeros rather than being discarded: with a discard this
+    // shader ran about 2x as long on llvmpipe (default scene 400x300, 32 px CoC), and blending
+    // zeros leaves every sum as it was, bit for bit.
     float r2 = splat_radius2();
-    if (!inside_cutoff(r2)) discard;
+    bool adds = inside_cutoff(r2);
 #ifdef BOUNDING_FRAGMENTS_ONLY
-    if (!bounds_layer(r2)) discard;
+    adds = adds && bounds_layer(r2);
 #endif
     vec2 depth_range = fragment_depth_interval();
     float depth = depth_range.x;
     float near_end = (depth - depth_range.y) / depth_scale;
-    if (taken_by_earlier_layer(near_end)) discard;
+    adds = adds && !taken_by_earlier_layer(near_end);
     vec4 bounds = texelFetch(layer_bounds, ivec2(gl_FragCoord.xy), 0);
-    int layer = -1;
+    int layer = -1;  // none: behind the last layer peeled
     for (int i = LAYERS_PER_PASS - 1; i >= 0; --i) {
         if (near_end <= bounds[i]) layer = i;
     }
-    if (layer < 0) discard;  // behind the last layer peeled
+    if (!adds) layer = -1;
     float rho = fs_splat.amplitude * kernel_profile(r2) * lens_shear_weight();
     vec4 color_weight = vec4(rho * fs_splat.color, rho);
     vec4 depth_opacity_range = vec4(rho * depth, rho * fs_splat.opacity,
