@@ -2,6 +2,16 @@
 // here: the loader prepends them as #defines from dofsplat/constants.py.
 #include "screen_splat.glsl"
 
+// Not a setup output (those are screen_splat.glsl's): what splat_quad.vert derives, once a
+// pass, from a row's tangent plane (its eye-space centre p and axes u, v) for the fragments'
+// fragment_depth_interval() (splat_fragment.glsl), which then finds its ray's hit with three
+// dot products affine in the pixel instead of rebuilding the plane.
+struct SplatPlaneInputs {
+    mat3 ray_dots;  // ray_dots * (px, 1) = (n, u / |u|^2, v / |v|^2) . pixel_ray(px), n = u x v
+    vec3 plane;     // (n . p, p . u / |u|^2, p . v / |v|^2)
+    vec4 rim;       // (p.z, u.z, v.z, 1e-12 |n|^2: below it |n . ray| counts as parallel)
+};
+
 // --- Frame (one pinhole view; a lens sample of method "accum" is also one of these) --------
 uniform mat4 view_from_local;  // local (world minus anchor) -> eye space of this view
 uniform vec2 viewport_px;      // (W, H)

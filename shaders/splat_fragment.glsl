@@ -1,5 +1,6 @@
 // The per-fragment half of a splat, shared by the visibility and accumulation passes.
 flat in SplatFragmentInputs fs_splat;  // the splat's setup outputs, from splat_quad.vert
+flat in SplatPlaneInputs fs_plane;     // its tangent plane, set up by splat_quad.vert
 
 uniform float depth_scale;  // view depth / depth_scale is what the layer bounds hold
 // The disc kernel's profile (dofsplat.disc_profile.disc_profile_table): texel (i, j) holds
@@ -69,21 +70,17 @@ float kernel_profile(float r2) {
 // (parallel, or behind the eye): the centre depth with the widest range.
 vec2 fragment_depth_interval() {
     float widest = fs_splat.depth_range + fs_splat.fringe_depth_range;
-    vec3 ray = pixel_ray(gl_FragCoord.xy);
-    vec3 normal = cross(fs_splat.eye_axis_u, fs_splat.eye_axis_v);
-    float denom = dot(normal, ray);
-    if (abs(denom) < 1e-12 * dot(normal, normal)) return vec2(fs_splat.view_depth, widest);
-    float t = dot(normal, fs_splat.eye_position) / denom;
+    vec3 ray_dots = fs_plane.ray_dots * vec3(gl_FragCoord.xy, 1.0);  // n, u, v duals . ray
+    float denom = ray_dots.x;
+    if (abs(denom) < fs_plane.rim.w) return vec2(fs_splat.view_depth, widest);
+    float t = fs_plane.plane.x / denom;
     if (t <= 0.0) return vec2(fs_splat.view_depth, widest);
-    vec3 q = t * ray - fs_splat.eye_position;
-    vec2 uv = vec2(dot(q, fs_splat.eye_axis_u) / dot(fs_splat.eye_axis_u, fs_splat.eye_axis_u),
-                   dot(q, fs_splat.eye_axis_v) / dot(fs_splat.eye_axis_v, fs_splat.eye_axis_v));
+    vec2 uv = t * ray_dots.yz - fs_plane.plane.yz;  // the hit t ray - p in the axes' units
     float rim = 1.0 / SIGMA_PER_RADIUS;
     float r = length(uv);
     if (r <= rim) return vec2(t, fs_splat.depth_range);
     vec2 on_rim = uv * (rim / r);
-    float rim_depth = -(fs_splat.eye_position.z + on_rim.x * fs_splat.eye_axis_u.z
-                        + on_rim.y * fs_splat.eye_axis_v.z);
+    float rim_depth = -(fs_plane.rim.x + on_rim.x * fs_plane.rim.y + on_rim.y * fs_plane.rim.z);
     float span = clamp(t - rim_depth, -fs_splat.fringe_depth_range, fs_splat.fringe_depth_range);
     return vec2(rim_depth + 0.5 * span, fs_splat.depth_range + 0.5 * abs(span));
 }

@@ -8,10 +8,12 @@ layout(points) in;
 layout(triangle_strip, max_vertices = 4) out;
 
 in SplatFragmentInputs vs_splat[];
+in SplatPlaneInputs vs_plane[];
 in vec2 vs_half_extent_px[];
 in float vs_drawn[];
 
 flat out SplatFragmentInputs fs_splat;
+flat out SplatPlaneInputs fs_plane;
 
 void main() {
     if (vs_drawn[0] < 0.5) return;
@@ -21,6 +23,7 @@ void main() {
         gl_Position = vec4(2.0 * px / viewport_px - 1.0, 2.0 * MASK_VISIBILITY_QUAD_DEPTH - 1.0,
                            1.0);
         fs_splat = vs_splat[0];
+        fs_plane = vs_plane[0];
         EmitVertex();
     }
     EndPrimitive();

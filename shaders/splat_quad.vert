@@ -38,6 +38,7 @@ in vec2 in_coc_weight_slope;
 in vec2 in_half_extent_px;
 
 out SplatFragmentInputs vs_splat;
+out SplatPlaneInputs vs_plane;
 out vec2 vs_half_extent_px;
 out float vs_drawn;  // 1: the quad may touch an open pixel of the mask (always without a mask)
 
@@ -56,7 +57,21 @@ bool may_pass_mask(vec2 lo_px, vec2 hi_px) {
     return false;
 }
 
+// The splat's tangent plane as fragment_depth_interval() reads it (SplatPlaneInputs).
+SplatPlaneInputs splat_plane(vec3 p, vec3 u, vec3 v) {
+    vec3 n = cross(u, v);
+    vec3 u_dual = u / dot(u, u);
+    vec3 v_dual = v / dot(v, v);
+    // pixel_ray(px) = pixel_to_ray * (px, 1) (common.glsl)
+    mat3 pixel_to_ray = mat3(vec3(1.0 / eta, 0.0, 0.0), vec3(0.0, 1.0 / eta, 0.0),
+                             vec3(-0.5 * viewport_px / eta - lens_shift, -1.0));
+    return SplatPlaneInputs(transpose(mat3(n, u_dual, v_dual)) * pixel_to_ray,
+                            vec3(dot(n, p), dot(p, u_dual), dot(p, v_dual)),
+                            vec4(p.z, u.z, v.z, 1e-12 * dot(n, n)));
+}
+
 void main() {
+    vs_plane = splat_plane(in_eye_position, in_eye_axis_u, in_eye_axis_v);
     vs_drawn = may_pass_mask(in_center_px - in_half_extent_px, in_center_px + in_half_extent_px)
         ? 1.0 : 0.0;
     vs_half_extent_px = in_half_extent_px;
