@@ -2,8 +2,8 @@
 // of one RGBA32F texture before the group's accumulation pass (NumPy twin: the bounds as a
 // list, dofsplat.reference.passes.accumulation_pass). Why: the accumulation pass assigns each
 // fragment to a layer by its bounds, and one fetch of the four is much cheaper per fragment
-// than one fetch of each (llvmpipe, default scene 400x300: the accumulation 0.64x the time
-// blurred, 0.79x pinhole) while this pass costs one fetch of each per pixel.
+// than one fetch of each, while this pass costs one fetch of each per pixel (llvmpipe, default
+// scene 400x300: frames 1.12-1.16x as fast blurred, 1.04-1.07x pinhole).
 #include "common.glsl"
 
 uniform sampler2D layer_bound[LAYERS_PER_PASS];

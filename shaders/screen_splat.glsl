@@ -5,7 +5,8 @@
 // table of them is dofsplat.screen_splats.ScreenSplats, whose fields are these members in this
 // order, each in the struct it names (tests/test_shaders.py holds the two equal).
 
-// What every fragment of the splat reads.
+// What every fragment of the splat reads (the tangent plane through splat_quad.vert's
+// SplatPlaneInputs, common.glsl).
 struct SplatFragmentInputs {
     vec2 center_px;            // GL window coordinates (y up)
     vec3 conic;                // V^-1 as (a, b, c)
@@ -16,7 +17,7 @@ struct SplatFragmentInputs {
     float depth_range;         // same-surface depth range on the tangent plane (the layer peel's)
     float fringe_depth_range;  // its most extra where the fragment's depth is extrapolated
     float merge_range;         // the resolve's same-surface range
-    vec3 eye_position;         // the centre and the tangent axes in eye space
+    vec3 eye_position;         // the centre and the tangent axes in eye space (SplatPlaneInputs)
     vec3 eye_axis_u;
     vec3 eye_axis_v;
     float disc_radius_sigmas;  // the CoC disc's radius in kernel sigmas (0: Gaussian)
