@@ -18,6 +18,10 @@
 // (peel_tiles.frag: the greatest mask value per tile) lies above it is not emitted.
 uniform bool mask_test;
 uniform sampler2D mask_tiles;
+// How far beyond its CoC disc, in kernel sigmas, the pass's fragments can count (SetupPass.
+// draw_quads): the setup's bound (KERNEL_CUTOFF_SIGMA) shrunk to it, so that a pass that keeps
+// fewer fragments rasterises fewer (the visibility passes: LAYER_BOUND_SIGMA, or the disc).
+uniform float quad_reach_sigmas;
 
 // The SplatFragmentInputs members, one attribute each (in_ + the member's name).
 in vec2 in_center_px;
@@ -70,11 +74,25 @@ SplatPlaneInputs splat_plane(vec3 p, vec3 u, vec3 v) {
                             vec4(p.z, u.z, v.z, 1e-12 * dot(n, n)));
 }
 
+// The quad's half extent for this pass. The setup's bound is (b + KERNEL_CUTOFF_SIGMA)
+// sqrt(diag V) (splat.vert), b the disc radius in sigmas, unless capped at MAX_BOUND_VIEWPORTS
+// viewports; an axis so capped keeps the bound as it is (a larger quad, never a smaller one).
+vec2 pass_half_extent_px() {
+    if (quad_reach_sigmas >= KERNEL_CUTOFF_SIGMA
+        || any(greaterThanEqual(in_half_extent_px, MAX_BOUND_VIEWPORTS * viewport_px))) {
+        return in_half_extent_px;
+    }
+    float b = in_disc_radius_sigmas;
+    // A hair over the ratio, so that rounding cannot drop a fragment on the reach's ellipse.
+    float shrink = (b + quad_reach_sigmas) / (b + KERNEL_CUTOFF_SIGMA) * 1.0001;
+    return in_half_extent_px * shrink + 0.01;
+}
+
 void main() {
     vs_plane = splat_plane(in_eye_position, in_eye_axis_u, in_eye_axis_v);
-    vs_drawn = may_pass_mask(in_center_px - in_half_extent_px, in_center_px + in_half_extent_px)
-        ? 1.0 : 0.0;
-    vs_half_extent_px = in_half_extent_px;
+    vec2 half_extent = pass_half_extent_px();
+    vs_drawn = may_pass_mask(in_center_px - half_extent, in_center_px + half_extent) ? 1.0 : 0.0;
+    vs_half_extent_px = half_extent;
     float amplitude = in_amplitude;
 #ifdef LENS_VISIBILITY
     amplitude *= lens_visibility(in_center_px, in_view_depth);

@@ -12,11 +12,14 @@ import numpy as np
 from dofsplat.constants import (
     DISC_PROFILE_UNIT,
     EMPTY_DEPTH,
+    KERNEL_CUTOFF_SIGMA,
+    LAYER_BOUND_SIGMA,
     LENS_VISIBILITY_COVERAGE_UNIT,
     LENS_VISIBILITY_DEPTH_UNIT,
     MASK_TILE_PX,
     MASK_TILES_UNIT,
     MAX_LAYERS,
+    SIGMA_PER_RADIUS,
     mask_finished_depth,
 )
 from dofsplat.disc_profile import disc_profile_table
@@ -149,9 +152,13 @@ class SetupPass:
         flat = np.concatenate(rows) if rows else np.empty(0, np.float32)
         return ScreenSplats.from_rows(flat.reshape(-1, SETUP_FLOATS))
 
-    def draw_quads(self, program: moderngl.Program, frame_values: dict) -> None:
-        """Draw the quad of every row the last run wrote with ``program`` (splat_quad.vert)."""
-        set_uniforms(program, frame_values)
+    def draw_quads(self, program: moderngl.Program, frame_values: dict,
+                   reach_sigmas: float = KERNEL_CUTOFF_SIGMA) -> None:
+        """Draw the quad of every row the last run wrote with ``program`` (splat_quad.vert),
+        bounding the fragments out to ``reach_sigmas`` kernel sigmas beyond the CoC disc (no
+        more than the setup's bound, KERNEL_CUTOFF_SIGMA): a pass that keeps only nearer
+        fragments rasterises only those."""
+        set_uniforms(program, {**frame_values, "quad_reach_sigmas": reach_sigmas})
         for k, count in enumerate(self.counts):
             if count:
                 self._vertex_array(program, k).render(moderngl.POINTS, vertices=count)
@@ -335,8 +342,9 @@ class LayerPasses:
         set_uniforms(program, {"previous_layer_depth": 0,
                                "bound_by_discs_only": bound_by_discs_only,
                                "mask_test": masked, "mask_tiles": MASK_TILES_UNIT})
+        reach = 1.0 / SIGMA_PER_RADIUS if bound_by_discs_only else LAYER_BOUND_SIGMA
         with self.query:
-            setup.draw_quads(program, frame_values)
+            setup.draw_quads(program, frame_values, reach)
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
         if followed:
@@ -415,7 +423,8 @@ class LayerPasses:
                                "disc_profile_table": DISC_PROFILE_UNIT,
                                "front_color_weight": LENS_VISIBILITY_COVERAGE_UNIT,
                                "front_depth_opacity_range": LENS_VISIBILITY_DEPTH_UNIT})
-        setup.draw_quads(program, frame_values)
+        setup.draw_quads(program, frame_values,
+                         LAYER_BOUND_SIGMA if bounding_only else KERNEL_CUTOFF_SIGMA)
         ctx.disable(moderngl.BLEND)
 
 
