@@ -7,7 +7,7 @@
 // fragment_depth_interval() (splat_fragment.glsl), which then finds its ray's hit with three
 // dot products affine in the pixel instead of rebuilding the plane.
 struct SplatPlaneInputs {
-    mat3 ray_dots;  // ray_dots * (px, 1) = (n, u / |u|^2, v / |v|^2) . pixel_ray(px), n = u x v
+    mat3 ray_dots;  // ray_dots * (px, 1) = (n, u / |u|^2, v / |v|^2) . the ray (n = u x v)
     vec3 plane;     // (n . p, p . u / |u|^2, p . v / |v|^2)
     vec4 rim;       // (p.z, u.z, v.z, 1e-12 |n|^2: below it |n . ray| counts as parallel)
 };
@@ -24,10 +24,11 @@ vec2 project_px(vec3 eye) {
     return 0.5 * viewport_px + eta * (eye.xy / z + lens_shift);
 }
 
-// Eye-space direction of the ray through a window position, scaled so that its z is -1:
-// the ray parameter then equals view depth.
-vec3 pixel_ray(vec2 px) {
-    return vec3((px - 0.5 * viewport_px) / eta - lens_shift, -1.0);
+// The eye-space ray through window position px is pixel_to_ray() * (px, 1), scaled so that its
+// z is -1 (the ray parameter then equals view depth): ((px - viewport / 2) / eta - lens_shift, -1).
+mat3 pixel_to_ray() {
+    return mat3(vec3(1.0 / eta, 0.0, 0.0), vec3(0.0, 1.0 / eta, 0.0),
+                vec3(-0.5 * viewport_px / eta - lens_shift, -1.0));
 }
 
 // Mahalanobis radius^2 of an offset under the inverse covariance ("conic") (a, b, c).

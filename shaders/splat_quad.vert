@@ -66,10 +66,7 @@ SplatPlaneInputs splat_plane(vec3 p, vec3 u, vec3 v) {
     vec3 n = cross(u, v);
     vec3 u_dual = u / dot(u, u);
     vec3 v_dual = v / dot(v, v);
-    // pixel_ray(px) = pixel_to_ray * (px, 1) (common.glsl)
-    mat3 pixel_to_ray = mat3(vec3(1.0 / eta, 0.0, 0.0), vec3(0.0, 1.0 / eta, 0.0),
-                             vec3(-0.5 * viewport_px / eta - lens_shift, -1.0));
-    return SplatPlaneInputs(transpose(mat3(n, u_dual, v_dual)) * pixel_to_ray,
+    return SplatPlaneInputs(transpose(mat3(n, u_dual, v_dual)) * pixel_to_ray(),
                             vec3(dot(n, p), dot(p, u_dual), dot(p, v_dual)),
                             vec4(p.z, u.z, v.z, 1e-12 * dot(n, n)));
 }

@@ -13,7 +13,7 @@ bookkeeping:
   ``render.background``, alpha = coverage (here: the fraction of a pixel's rays that hit);
 - a lens sample is what :func:`dofsplat.view.make_view` builds for "accum": the eye moved to the
   lens point ``o`` (camera x and y, scene units) and the frustum sheared by
-  ``lens_shift = o / P`` (shaders/common.glsl ``pixel_ray``), so every ray of a pixel meets the
+  ``lens_shift = o / P`` (shaders/common.glsl ``pixel_to_ray``), so every ray of a pixel meets the
   pinhole ray of that pixel position at view depth P (``P = inf``: parallel rays);
 - window coordinates are GL's (y up, pixel centres at +0.5), the ray parameter is view depth, and
   hits outside [camera.near, camera.far] are clipped, as the renderer culls surfels;
@@ -355,7 +355,7 @@ def raytrace_with_noise(scene: Scene, lens_samples: int = 256, pixel_samples: in
         cos, sin = np.cos(angle), np.sin(angle)
         ox = (cos * base[:, 0] - sin * base[:, 1]).reshape(n, per_pixel)
         oy = (sin * base[:, 0] + cos * base[:, 1]).reshape(n, per_pixel)
-        # pixel_ray of the sheared view, from the lens point: direction z = -1, so t = depth.
+        # pixel_to_ray of the sheared view, from the lens point: direction z = -1, so t = depth.
         dx = (px - 0.5 * width) / eta - ox * lens.inverse_focus
         dy = (py - 0.5 * height) / eta - oy * lens.inverse_focus
         d_cam = np.stack([dx.ravel(), dy.ravel(), -np.ones(dx.size)], axis=1)

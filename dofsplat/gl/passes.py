@@ -372,7 +372,7 @@ class LayerPasses:
         set_uniforms(self.tiles_program, {"peel_mask": 0})
         self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
 
-    def _group_bounds(self, targets: LayerTargets, first: int, count: int) -> moderngl.Texture:
+    def _gather_bounds(self, targets: LayerTargets, first: int, count: int) -> moderngl.Texture:
         """Layers first .. first + count - 1's bounds in one texture, layer first + i's in
         channel i: a single layer's own, several gathered by layer_bounds.frag."""
         if count == 1:
@@ -404,7 +404,7 @@ class LayerPasses:
         ctx = self.ctx
         program = self._program("accumulate.frag", first > 0, count, pinhole_front is not None,
                                 bounding_only)
-        bounds = self._group_bounds(targets, first, count)
+        bounds = self._gather_bounds(targets, first, count)
         fbo = targets.accumulation_fbo(first, count)
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0)
