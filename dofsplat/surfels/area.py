@@ -6,7 +6,9 @@ cut so it still integrates to 1). With area weights A_j chosen so that Σ_j A_j 
 surface, the screen-space sum Σ rho is the pixel's coverage whatever the view, blur or LOD level.
 
 The weights are found at load time by a damped fixed-point iteration on the kernel sums at the
-surfel centres, over a neighbour list built once: O(N k) per iteration.
+surfel centres, over a neighbour list built once: O(N k) per iteration. A surfel on the border
+of an open surface (a scan's edge) has only about half a neighbourhood, so driving its centre
+sum to 1 would double its weight; it takes its inner neighbours' weight instead.
 """
 
 import numpy as np
@@ -14,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from dofsplat import progress
 from dofsplat.constants import KERNEL_CUTOFF_SIGMA, KERNEL_TRUNCATED_MASS, SIGMA_PER_RADIUS
+from dofsplat.surfels import tangent_frame
 
 #: Neighbours j count towards S_k only when n_j . n_k exceeds this: the other side of a thin
 #: sheet, or a fold, must not dilute the weights of this side.
@@ -31,6 +34,20 @@ AREA_NEIGHBOURS = 16
 #: Rows whose k nearest neighbours include surfels that cannot contribute look this many
 #: times further.
 WIDE_FACTOR = 3
+#: A surfel is on a border when its contributing neighbours leave a gap wider than this angle
+#: around it in its tangent plane (PCL's boundary estimation uses the same test): inside a
+#: jittered plane the widest gap among 15 neighbours stays below 72 degrees, on a straight
+#: border it is 180, at a convex corner more (the test costs 1.9 s on 10^6 surfels, beside
+#: 22.6 s for their kernels). Border surfels take the kernel-weighted mean weight of their
+#: inner neighbours instead of the centre-sum update, so the coverage falls to about one half
+#: on the true edge, half a spacing beyond the last samples. On a jittered 60 x 60 plane (row
+#: 0 on the edge): without this, rows 0 / 1 / 2 weighed 2.12 / 0.64 / 1.03 of the inner
+#: weight, the coverage on the true edge was 0.80 (its one-half crossing half a spacing outside
+#: it) and the total weight 4.6 % above the area; with it 1.04 / 1.03 / 0.93, 0.44 and +0.1 %
+#: (90 degrees the same; 160 degrees 1.12 / 1.00 / 0.93, 0.47, +0.5 %). A centroid test (the
+#: neighbours' centroid off the surfel by over a quarter of their mean distance) marked 10 % of
+#: a jittered plane's inner surfels too, whose centre sums then strayed by up to 7 %.
+BORDER_GAP_RADIANS = 0.75 * np.pi
 #: Pairs per batch when evaluating kernels: bounds the temporaries whatever N is.
 _BATCH = 1 << 21
 
@@ -122,6 +139,43 @@ def _neighbour_kernels(
     return idx, w
 
 
+def _border_rows(position: np.ndarray, normal: np.ndarray, idx: np.ndarray,
+                 w: np.ndarray) -> np.ndarray:
+    """(N,) bool: surfels whose contributing neighbours (W > 0, itself excluded) leave a gap
+    wider than BORDER_GAP_RADIANS around it in its tangent plane (see BORDER_GAP_RADIANS).
+    Computed in row batches."""
+    border = np.zeros(len(idx), bool)
+    per_batch = max(1, _BATCH // max(1, idx.shape[1]))
+    for start in range(0, len(idx), per_batch):
+        rows = slice(start, start + per_batch)
+        d = np.take(position, idx[rows], axis=0) - position[rows, None, :]
+        t1, t2 = tangent_frame(normal[rows])
+        angle = np.arctan2(np.einsum("bkc,bc->bk", d, t2), np.einsum("bkc,bc->bk", d, t1))
+        use = w[rows] > 0
+        use[:, 0] = False  # the surfel itself (its own nearest neighbour)
+        # Unused neighbours repeat a used one's angle, so they open no gap of their own.
+        some = np.max(np.where(use, angle, -np.pi), axis=1, keepdims=True)
+        angle = np.sort(np.where(use, angle, some), axis=1)
+        gaps = np.diff(angle, axis=1, append=angle[:, :1] + 2 * np.pi)
+        border[rows] = (gaps.max(axis=1) > BORDER_GAP_RADIANS) & (use.sum(axis=1) > 1)
+    return border
+
+
+def _inner_neighbour_weights(area: np.ndarray, idx: np.ndarray, w: np.ndarray,
+                             border: np.ndarray) -> np.ndarray:
+    """``area`` with each border surfel's weight replaced by the kernel-weighted mean of its
+    inner (not border) neighbours' weights; a border surfel without any keeps its own."""
+    rows = np.flatnonzero(border)
+    nb = idx[rows]
+    kernel = np.where(border[nb], np.float32(0.0), w[rows])
+    total = kernel.sum(axis=1, dtype=np.float64)
+    mean = (kernel * np.asarray(area, np.float32)[nb]).sum(axis=1, dtype=np.float64)
+    out = np.array(area, np.float64)
+    has = total > 0
+    out[rows[has]] = mean[has] / total[has]
+    return out
+
+
 def _row_sums(w: np.ndarray, idx: np.ndarray, area: np.ndarray) -> np.ndarray:
     """S_i = Σ_m W[i, m] A[idx[i, m]] (float32 products, float64 sums: ~6x faster than a
     float64 einsum on 1M x 16, and the weights need no more than float32)."""
@@ -167,18 +221,22 @@ def area_weights(
     iterations: int = 12,
     *,
     neighbours: np.ndarray | None = None,
+    borders: bool = True,
 ) -> np.ndarray:
     """(N,) float32 finite positive area weights A with Σ_j A_j Ĝ_j(p_k) ≈ 1 at every centre.
 
     Start from A = 1 / S(A=1) (each surfel takes its share of the local kernel density), then
-    ``iterations`` damped steps A <- A * S(A)^-0.7. The k-NN lists and kernel values are computed
-    once; each step is a gather and a row sum. A surfel whose sum is 0 — possible only for a
-    zero radius, whose kernel is empty — gets the isolated-disc area 2 pi sigma^2 M, or, for a
-    zero radius, the median weight of the others (it covers nothing, but stays finite and
-    positive).
+    ``iterations`` damped steps A <- A * S(A)^-0.7, after each of which the border surfels
+    (``_border_rows``) take their inner neighbours' mean weight. The k-NN lists, kernel values
+    and border are computed once; each step is a gather and a row sum. A surfel whose sum is
+    0 — possible only for a zero radius, whose kernel is empty — gets the isolated-disc area
+    2 pi sigma^2 M, or, for a zero radius, the median weight of the others (it covers nothing,
+    but stays finite and positive).
 
     ``neighbours``: optional (N, >= k) k-NN indices from ``estimate.knn`` (nearest first, itself
     included), so that a loader estimating normals and radii too queries the tree only once.
+    ``borders``: False leaves border surfels to the centre-sum update like the rest (for sample
+    sets that shape their borders themselves, as the procedural shapes do).
     """
     position, normal, radius = _as_arrays(position, normal, radius)
     n = len(position)
@@ -186,6 +244,7 @@ def area_weights(
         return np.zeros(0, np.float32)
     with progress.bar(iterations + 2, f"area weights of {n} surfels", unit="step") as steps:
         idx, w = _neighbour_kernels(position, normal, radius, k, neighbours)
+        border = _border_rows(position, normal, idx, w) if borders else np.zeros(n, bool)
         steps.update()
 
         def centre_sums(a: np.ndarray) -> np.ndarray:
@@ -199,6 +258,7 @@ def area_weights(
         for _ in range(iterations):
             s = centre_sums(area)
             area = np.where(live, area * np.where(live, s, 1.0) ** -DAMPING, 0.0)
+            area = _inner_neighbour_weights(area, idx, w, border)
     return _repair(area, radius).astype(np.float32)
 
 

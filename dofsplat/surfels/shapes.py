@@ -305,7 +305,9 @@ def _finish(
     if ghosts is not None:  # the ghost samples take part; their own weights are dropped
         weighed_position = np.concatenate([position, ghosts[0]])
         weighed_normal = np.concatenate([normal, ghosts[1]])
+    # The shapes shape their own borders (a plane's ghost ring, a box's faces deliberately
+    # reaching over their creases, a sphere without any): no border rule on top.
     area = area_weights(weighed_position, weighed_normal,
-                        np.full(len(weighed_position), spacing, np.float32))[:n]
+                        np.full(len(weighed_position), spacing, np.float32), borders=False)[:n]
     radius = np.full(n, spacing, np.float32)
     return Surfels(position, normal, radius, rgb, np.ones(n, np.float32), area)
