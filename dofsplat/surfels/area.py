@@ -164,8 +164,11 @@ def _border_rows(position: np.ndarray, normal: np.ndarray, idx: np.ndarray,
 def _inner_neighbour_weights(area: np.ndarray, idx: np.ndarray, w: np.ndarray,
                              border: np.ndarray) -> np.ndarray:
     """``area`` with each border surfel's weight replaced by the kernel-weighted mean of its
-    inner (not border) neighbours' weights; a border surfel without any keeps its own."""
+    inner (not border) neighbours' weights; a border surfel without any keeps its own. Without
+    border surfels (a closed surface, or ``borders=False``) ``area`` itself, uncopied."""
     rows = np.flatnonzero(border)
+    if len(rows) == 0:
+        return area
     nb = idx[rows]
     kernel = np.where(border[nb], np.float32(0.0), w[rows])
     total = kernel.sum(axis=1, dtype=np.float64)
