@@ -300,6 +300,15 @@ ALPHA_SHARP_FOOTPRINTS = 0.5
 #: view's blur variance (sigma_dof^2 + prefilter). 0.25 (LOD sigma <= half the DOF sigma) cost
 #: at most 1.7 dB in the prototype where the whole variance (1.0) cost 4-7 dB (DESIGN §3).
 DEFAULT_LOD_BIAS = 0.25
+#: ... times LOD_COLOR_TOLERANCE over the node's colour contrast where that is larger (linear
+#: RGB; the contrast between its children, times the cosine of the viewing angle:
+#: lod._color_allowance). An extra blur's colour error grows with the contrast it blurs. 0.03
+#: at 200x150 against accum 256: partial occlusion 42.3 -> 51.2 dB for 1.6 % more splats,
+#: default 39.92 -> 40.02 for 2.7 % more, igea 42.55 -> 43.50, chameleon 41.96 -> 42.11, milk
+#: carton 49.15 -> 48.87 (its scan's edge, where the coverage is 1.1, is drawn finer); 0.1:
+#: partial occlusion 44.3 dB; 0.01: 53.7 dB, the default 8.7 % more splats. Without the cosine
+#: 0.03 drew the default's receding checker floor at 24 % more splats.
+LOD_COLOR_TOLERANCE = 0.03
 #: ... or where its footprint (the long axis's sigma, px) is at most this, blurred or not: below a
 #: pixel the children's detail is gone in the prefilter and the pixel grid anyway. 0.5 px drew a
 #: sharp 256x192 view of the default layout at 2.1M surfels with 518k splats instead of 783k for

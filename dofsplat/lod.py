@@ -9,8 +9,9 @@ plane (elliptical axes). Relative to level 0 a node carries an isotropic "LOD bl
 (its largest tangent variance minus its children's level-0 variance).
 
 ``select_nodes`` picks per view, top down, the coarsest node whose projected LOD blur fits in
-``lod_bias`` times the view's blur (the DOF variance plus the prefilter), or whose footprint is
-at most ``lod_footprint_px`` (a sharp view of a scan denser than its pixels), so that every
+``lod_bias`` times the view's blur (the DOF variance plus the prefilter), less where the node
+blurs an edge between colours (``_color_allowance``), or whose footprint is at most
+``lod_footprint_px`` (a sharp view of a scan denser than its pixels), so that every
 level-0 surfel is covered exactly once; the kernel then adds only the rest of the DOF variance
 (``splat.vert``). Hierarchies are cached on disk, keyed by the content of the surfels and by
 the builder: its parameters, the code of the modules that build it (``BUILDER_MODULES``) and
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from dofsplat import cache, progress
-from dofsplat.constants import KERNEL_CUTOFF_SIGMA, SIGMA_PER_RADIUS
+from dofsplat.constants import KERNEL_CUTOFF_SIGMA, LOD_COLOR_TOLERANCE, SIGMA_PER_RADIUS
 from dofsplat.surfels import Surfels, tangent_frame
 from dofsplat.version import VERSION
 from dofsplat.view import View
@@ -58,6 +59,10 @@ class Hierarchy:
     #: (M,) plane deviation, scene units: a surfel's (surfels.area.plane_deviation); a node's
     #: bounds its children's, max over them of delta_child + |n_node . (c_child - c_node)|
     deviation: np.ndarray
+    #: (M,) colour contrast between a node's children (``_node_color_deviation``; 0 at level
+    #: 0): ``select_nodes`` shrinks the LOD blur it allows where a node would blur an edge
+    #: between colours
+    color_deviation: np.ndarray
     parent: np.ndarray  # (M,) index of the parent node, -1 at the top level
     level_offsets: np.ndarray  # (L + 1,) nodes of level l are [offsets[l], offsets[l + 1])
 
@@ -75,6 +80,12 @@ class Hierarchy:
         (60 ms a frame at 1.4M nodes)."""
         return np.maximum(np.einsum("ij,ij->i", self.axis_u, self.axis_u),
                           np.einsum("ij,ij->i", self.axis_v, self.axis_v))
+
+    @functools.cached_property
+    def unit_normal(self) -> np.ndarray:
+        """(M, 3) each node's unit normal (u x v), for the facing in ``_color_allowance``."""
+        normal = np.cross(self.axis_u, self.axis_v)
+        return normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
 
     @functools.cached_property
     def subtree_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +154,8 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
     levels = [dict(position=position, axis_u=t1, axis_v=t2,
                    color=surfels.color.astype(np.float64), alpha=surfels.alpha.astype(np.float64),
                    area=area, lod_variance=np.zeros(n),
-                   deviation=surfels.plane_deviation.astype(np.float64))]
+                   deviation=surfels.plane_deviation.astype(np.float64),
+                   color_deviation=np.zeros(n))]
     parents: list[np.ndarray] = []
     if n > ROOT_NODES:
         centre = 0.5 * (position.min(axis=0) + position.max(axis=0))
@@ -180,6 +192,7 @@ def build_hierarchy(surfels: Surfels) -> Hierarchy:
                 cell, direction = cell[first], direction[first]
                 node = _node_level(m, centre)
                 node["deviation"] = _node_deviation(levels[-1], node, parent, groups)
+                node["color_deviation"] = _node_color_deviation(levels[-1], node, parent, groups)
                 levels.append(node)
                 built.update()
                 count = groups
@@ -230,14 +243,28 @@ def _node_deviation(children: dict, node: dict, parent: np.ndarray, groups: int)
     return out
 
 
+def _node_color_deviation(children: dict, node: dict, parent: np.ndarray,
+                          groups: int) -> np.ndarray:
+    """(groups,) a node's colour contrast between its children: the RMS over channels of the
+    area-weighted standard deviation of their mean colours about the node's. A texture finer
+    than the children is averaged in each of them (the blur the node adds changes little),
+    while an edge between colours sets them apart."""
+    offset = children["color"] - node["color"][parent]
+    weighted = children["area"] * np.einsum("ij,ij->i", offset, offset)
+    area = node["area"]
+    variance = np.bincount(parent, weighted, groups) / np.where(area > 0, area, 1.0)
+    return np.sqrt(variance / 3.0)
+
+
 # --- per-frame selection ---------------------------------------------------------------------
 def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, *,
                  cull: bool = True) -> np.ndarray:
     """Indices (into the hierarchy) of the top-down cut: per node, it is acceptable when its
     projected LOD blur (eta/z)^2 * lod_variance is at most lod_bias * (sigma_dof^2 +
-    prefilter), or its projected footprint (eta/z) * (long axis sigma) at most
-    ``view.lod_footprint_px``; a node is selected when acceptable and no ancestor is. Level 0
-    is always acceptable, so every surfel is covered by exactly one selected node.
+    prefilter) times its colour allowance (``_color_allowance``), or its projected footprint
+    (eta/z) * (long axis sigma) at most ``view.lod_footprint_px``; a node is selected when
+    acceptable and no ancestor is. Level 0 is always acceptable, so every surfel is covered by
+    exactly one selected node.
 
     ``cull``: less the nodes whose subtree cannot reach the image. A node of level
     CULL_TEST_LEVEL or above whose bound lies outside the view (``_outside_view``) counts as
@@ -251,7 +278,8 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
     z_safe = np.maximum(z, view.near)
     coc = view.coc_per_inverse_depth * np.abs(1.0 / z_safe - view.inverse_focus)
-    allowed = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
+    blur = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
+    allowed = blur * _color_allowance(h, m, anchor, coarse)
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
@@ -275,6 +303,22 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     n0 = h.level_offsets[1]  # level 0: every surfel without a selected ancestor
     selected[:n0] = ~covered[h.parent[:n0]] if h.levels > 1 else True
     return np.flatnonzero(selected & ~outside)
+
+
+def _color_allowance(h: Hierarchy, view_from_local: np.ndarray, anchor: np.ndarray,
+                     nodes: slice) -> np.ndarray:
+    """(len(nodes),) the factor, at most 1, on the LOD blur each node may add: the colour
+    error a node's extra blur brings grows with the contrast it blurs, so beyond
+    LOD_COLOR_TOLERANCE the allowance shrinks in proportion to it. The contrast counts times
+    the cosine of the viewing angle: a receding surface's texture is compressed on screen
+    along its slope, where the blur averages more of it and the extra blur changes less."""
+    rotation = view_from_local[:3, :3]
+    eye_position = (h.position[nodes] - anchor) @ rotation.T + view_from_local[:3, 3]
+    eye_normal = h.unit_normal[nodes] @ rotation.T
+    facing = np.abs(np.einsum("ij,ij->i", eye_normal, eye_position)) / np.maximum(
+        np.linalg.norm(eye_normal, axis=1) * np.linalg.norm(eye_position, axis=1), 1e-300)
+    contrast = h.color_deviation[nodes] * facing
+    return LOD_COLOR_TOLERANCE / np.maximum(contrast, LOD_COLOR_TOLERANCE)
 
 
 #: ``select_nodes`` culls a node whose subtree lies outside the image by more than this factor

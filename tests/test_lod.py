@@ -7,6 +7,7 @@ import pytest
 from conftest import make_scene, psnr
 
 from dofsplat import lod
+from dofsplat.constants import LOD_COLOR_TOLERANCE
 from dofsplat.reference.setup import splat_setup
 from dofsplat.scene.camera import Lens
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
@@ -66,7 +67,8 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     m = frame.view_from_local
     z = -(h.position @ m[2, :3] + m[2, 3])
     coc = frame.coc_per_inverse_depth * np.abs(1 / z - frame.inverse_focus)
-    allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance)
+    allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance) * _color_allowance(
+        h, frame)
     footprint2 = np.maximum((h.axis_u ** 2).sum(1), (h.axis_v ** 2).sum(1))
     acceptable = ((frame.eta / z) ** 2 * h.lod_variance <= allowed) | (
         (frame.eta / z) ** 2 * footprint2 <= frame.lod_footprint_px ** 2)
@@ -82,6 +84,54 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
         cover[alive] += is_chosen[node[alive]]
         node[alive] = h.parent[node[alive]]
     assert np.all(cover == 1)
+
+
+def _color_allowance(h, frame):
+    """The LOD colour allowance of every node of the floor's hierarchy, from its definition:
+    the children's colour variance about their area-weighted mean (E[c^2] - E[c]^2), times the
+    cosine of the angle between the floor's normal (+y) and the ray to the node."""
+    contrast = np.zeros(len(h))
+    for level in range(1, h.levels):
+        lo, hi = h.level_offsets[level - 1], h.level_offsets[level]
+        parent = h.parent[lo:hi] - hi
+        groups = h.level_offsets[level + 1] - hi
+        area = np.bincount(parent, h.area[lo:hi], groups)
+        mean = np.stack([np.bincount(parent, h.area[lo:hi] * h.color[lo:hi, c], groups)
+                         for c in range(3)], 1) / area[:, None]
+        square = np.bincount(parent, h.area[lo:hi] * (h.color[lo:hi] ** 2).sum(1), groups)
+        variance = np.maximum(square / area - (mean ** 2).sum(1), 0.0)
+        contrast[hi:hi + groups] = np.sqrt(variance / 3)
+    ray = h.position - frame.eye_local
+    contrast *= np.abs(ray[:, 1]) / np.linalg.norm(ray, axis=1)
+    return LOD_COLOR_TOLERANCE / np.maximum(contrast, LOD_COLOR_TOLERANCE)
+
+
+def test_colour_edges_are_drawn_finer(floor_scene, floor_hierarchy):
+    """Nodes that blur the checker's edges get a smaller LOD allowance: the cut is finer along
+    the edges and the same elsewhere; a single-colour floor has no contrast anywhere."""
+    h = floor_hierarchy
+    anchor = np.zeros(3)
+    frame = make_view(floor_scene, anchor)
+    colour_blind = dataclasses.replace(h, color_deviation=np.zeros(len(h)))
+    aware = lod.select_nodes(h, frame, anchor, frame.lod_bias, cull=False)
+    blind = lod.select_nodes(colour_blind, frame, anchor, frame.lod_bias, cull=False)
+    assert len(aware) > len(blind)
+    # Where the cuts differ, the colour-blind cut's nodes straddle an edge: their level-0
+    # surfels have both colours.
+    differ = np.setdiff1d(blind, aware)
+    assert len(differ) > 0 and np.all(h.color_deviation[differ] > LOD_COLOR_TOLERANCE)
+    levels = lod.node_levels(h, differ)
+    for level in np.unique(levels):
+        ancestor = np.arange(h.level_offsets[1])  # each surfel's ancestor on this level
+        for _ in range(level):
+            ancestor = h.parent[ancestor]
+        for node in differ[levels == level][:10]:
+            grey = h.color[: h.level_offsets[1]][ancestor == node, 0]  # 0.9 or 0.3
+            assert grey.max() - grey.min() > 0.5  # both colours under the node
+    plain = lod.build_hierarchy(dataclasses.replace(
+        floor_scene.models[0].surfels,
+        color=np.full_like(floor_scene.models[0].surfels.color, 0.5)))
+    assert np.all(plain.color_deviation < 1e-9)
 
 
 def test_residual_dof_variance_is_psd(floor_scene, floor_hierarchy):
