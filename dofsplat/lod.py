@@ -82,12 +82,6 @@ class Hierarchy:
                           np.einsum("ij,ij->i", self.axis_v, self.axis_v))
 
     @functools.cached_property
-    def unit_normal(self) -> np.ndarray:
-        """(M, 3) each node's unit normal (u x v), for the facing in ``_color_allowance``."""
-        normal = np.cross(self.axis_u, self.axis_v)
-        return normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-
-    @functools.cached_property
     def subtree_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(M,) per node, for the cull of ``select_nodes``: the largest distance from its
         centre of a node centre below it (scene units), and the largest long-axis sigma of it
@@ -274,12 +268,13 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     floor of the 10^7-surfel layout). Every stage after the cut would cull those nodes too,
     so the image is unchanged and the setup pass sets up only what can be seen."""
     m = view.view_from_local
-    coarse = slice(h.level_offsets[1], None)  # level 0 is acceptable by definition: skip it
+    first_coarse = h.level_offsets[1]  # level 0 is acceptable by definition: skip it
+    coarse = slice(first_coarse, None)
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
     z_safe = np.maximum(z, view.near)
     coc = view.coc_per_inverse_depth * np.abs(1.0 / z_safe - view.inverse_focus)
     blur = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
-    allowed = blur * _color_allowance(h, m, anchor, coarse)
+    allowed = blur * _color_allowance(h, m, anchor, first_coarse)
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
@@ -306,19 +301,24 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
 
 
 def _color_allowance(h: Hierarchy, view_from_local: np.ndarray, anchor: np.ndarray,
-                     nodes: slice) -> np.ndarray:
-    """(len(nodes),) the factor, at most 1, on the LOD blur each node may add: the colour
-    error a node's extra blur brings grows with the contrast it blurs, so beyond
+                     first: int) -> np.ndarray:
+    """(M - first,) the factor, at most 1, on the LOD blur each node from ``first`` on may add:
+    the colour error a node's extra blur brings grows with the contrast it blurs, so beyond
     LOD_COLOR_TOLERANCE the allowance shrinks in proportion to it. The contrast counts times
     the cosine of the viewing angle: a receding surface's texture is compressed on screen
     along its slope, where the blur averages more of it and the extra blur changes less."""
+    allowance = np.ones(len(h) - first)
+    # Only a node above the tolerance can get less than 1: the facing of those alone.
+    rows = np.flatnonzero(h.color_deviation[first:] > LOD_COLOR_TOLERANCE)
+    node = rows + first
     rotation = view_from_local[:3, :3]
-    eye_position = (h.position[nodes] - anchor) @ rotation.T + view_from_local[:3, 3]
-    eye_normal = h.unit_normal[nodes] @ rotation.T
+    eye_position = (h.position[node] - anchor) @ rotation.T + view_from_local[:3, 3]
+    eye_normal = np.cross(h.axis_u[node], h.axis_v[node]) @ rotation.T
     facing = np.abs(np.einsum("ij,ij->i", eye_normal, eye_position)) / np.maximum(
         np.linalg.norm(eye_normal, axis=1) * np.linalg.norm(eye_position, axis=1), 1e-300)
-    contrast = h.color_deviation[nodes] * facing
-    return LOD_COLOR_TOLERANCE / np.maximum(contrast, LOD_COLOR_TOLERANCE)
+    allowance[rows] = LOD_COLOR_TOLERANCE / np.maximum(h.color_deviation[node] * facing,
+                                                       LOD_COLOR_TOLERANCE)
+    return allowance
 
 
 #: ``select_nodes`` culls a node whose subtree lies outside the image by more than this factor
