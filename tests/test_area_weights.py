@@ -91,31 +91,35 @@ def test_centre_sums_converge_to_one_inside():
     np.testing.assert_allclose(np.median(a[inner]), SPACING**2, rtol=0.05)
 
 
-def _edge_coverage(a: np.ndarray, p: np.ndarray, n: np.ndarray, r: np.ndarray) -> float:
-    """Mean kernel sum on the plane's x = -spacing / 2 edge (its grid runs 0 .. 59 spacings),
-    away from the corners."""
+def _coverage_along(a: np.ndarray, p: np.ndarray, n: np.ndarray, r: np.ndarray,
+                    x_spacings: float) -> float:
+    """Mean kernel sum along the line x = x_spacings spacings of the plane's grid (which runs
+    0 .. 59 spacings; its true edge is at -1/2), away from the corners."""
     z = np.linspace(15, 45, 300) * SPACING
-    q = np.c_[np.full(len(z), -0.5 * SPACING), np.zeros(len(z)), z]
+    q = np.c_[np.full(len(z), x_spacings * SPACING), np.zeros(len(z)), z]
     return float(reconstruct_kernel_sum(q, p, n, r, a).mean())
 
 
 def test_open_border_keeps_its_edge_and_area():
-    """An open surface (a scan's edge): its border surfels take their inner neighbours' weight,
-    so the coverage falls to about 1/2 on the true edge, half a spacing beyond the last
-    samples, and the weights sum to the area. Measured: 0.44 on the edge, the border row 1.04
-    of the inner weight, the total 1.001 of the area; with the border surfels driven to a
-    centre sum of 1 like the rest (``borders=False``), 0.80, 2.12 and 1.046."""
+    """An open surface (a scan's edge): its border surfels and the band inside them take their
+    inner neighbours' weight, so the coverage falls to about 1/2 on the true edge, half a
+    spacing beyond the last samples, does not overshoot inside it, and the weights sum to the
+    area. Measured: 0.41 on the edge, at most 1.02 from one spacing inside on, the border row
+    0.95 of the inner weight, the total 0.994 of the area; without the band 0.44, 1.04, 1.02 and
+    1.001; with the border surfels driven to a centre sum of 1 like the rest
+    (``borders=False``) 0.80, -, 2.12 and 1.046."""
     p = jittered_plane()
     n = estimate_normals(p)
     r = estimate_radii(p)
     a = area_weights(p, n, r)
-    assert abs(_edge_coverage(a, p, n, r) - 0.5) < 0.1
+    assert abs(_coverage_along(a, p, n, r, -0.5) - 0.5) < 0.1
+    assert max(_coverage_along(a, p, n, r, x) for x in (1.0, 1.5, 2.0, 3.0)) < 1.03
     edge_row = p[:, 0] < 0.5 * SPACING
     inner = np.all((p[:, [0, 2]] > 5 * SPACING) & (p[:, [0, 2]] < 54 * SPACING), axis=1)
     assert abs(a[edge_row].mean() / a[inner].mean() - 1.0) < 0.1
     np.testing.assert_allclose(a.sum(), (60 * SPACING) ** 2, rtol=0.01)
     unruled = area_weights(p, n, r, borders=False)
-    assert _edge_coverage(unruled, p, n, r) > 0.7  # the dilated edge this rule removes
+    assert _coverage_along(unruled, p, n, r, -0.5) > 0.7  # the dilated edge this rule removes
 
 
 def test_truncated_kernel_integrates_to_one():

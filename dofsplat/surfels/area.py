@@ -8,7 +8,8 @@ surface, the screen-space sum Σ rho is the pixel's coverage whatever the view, 
 The weights are found at load time by a damped fixed-point iteration on the kernel sums at the
 surfel centres, over a neighbour list built once: O(N k) per iteration. A surfel on the border
 of an open surface (a scan's edge) has only about half a neighbourhood, so driving its centre
-sum to 1 would double its weight; it takes its inner neighbours' weight instead.
+sum to 1 would double its weight; it takes its inner neighbours' weight instead, as do the
+surfels of a band inside it, whose kernels reach past the edge too.
 """
 
 import numpy as np
@@ -48,6 +49,18 @@ WIDE_FACTOR = 3
 #: neighbours' centroid off the surfel by over a quarter of their mean distance) marked 10 % of
 #: a jittered plane's inner surfels too, whose centre sums then strayed by up to 7 %.
 BORDER_GAP_RADIANS = 0.75 * np.pi
+#: The border band: inner surfels with a border surfel among this many nearest neighbours
+#: (itself included). Their centre sums miss the kernels beyond the edge too, so the iteration
+#: would raise them; they take the mean weight of the inner surfels beyond the band instead,
+#: and the border surfels then that of the band and those. Without the band the milk carton's
+#: RGB-D scan covered 1.06-1.14 in a pinhole view along its near edge (1.05 inside), so its
+#: blurred edges were 1.1x as bright as the lens's. Fast vs accum 256 at 200x150 (each with its
+#: own weights; the postfilter in brackets), without / with bands of 4, 7 and 12: milk carton
+#: 48.87 (48.97) / 49.65 (49.11), 49.67 (49.00), 49.75 (48.89); with 7 / 12, chameleon 42.11 ->
+#: 42.27 / 42.01, igea 43.50 -> 43.51 / 43.47, bunnies 42.18 -> 42.22 / 42.24. On a jittered
+#: plane the coverage from one spacing inside its edge on peaks at 1.04 without the band, 1.02
+#: with 7 and 1.07 with 12 (the border's larger k-NN radii).
+BORDER_BAND_NEIGHBOURS = 7
 #: Pairs per batch when evaluating kernels: bounds the temporaries whatever N is.
 _BATCH = 1 << 21
 
@@ -161,16 +174,24 @@ def _border_rows(position: np.ndarray, normal: np.ndarray, idx: np.ndarray,
     return border
 
 
+def _border_band(idx: np.ndarray, border: np.ndarray) -> np.ndarray:
+    """(N,) bool: the inner surfels with a border surfel among their BORDER_BAND_NEIGHBOURS
+    nearest neighbours (see BORDER_BAND_NEIGHBOURS)."""
+    if not border.any():
+        return np.zeros_like(border)
+    return border[idx[:, 1:BORDER_BAND_NEIGHBOURS]].any(axis=1) & ~border
+
+
 def _inner_neighbour_weights(area: np.ndarray, idx: np.ndarray, w: np.ndarray,
-                             border: np.ndarray) -> np.ndarray:
-    """``area`` with each border surfel's weight replaced by the kernel-weighted mean of its
-    inner (not border) neighbours' weights; a border surfel without any keeps its own. Without
-    border surfels (a closed surface, or ``borders=False``) ``area`` itself, uncopied."""
-    rows = np.flatnonzero(border)
+                             replaced: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """``area`` with each ``replaced`` surfel's weight replaced by the kernel-weighted mean of
+    its neighbours' among ``sources``; one without any keeps its own. Without replaced surfels
+    (a closed surface, or ``borders=False``) ``area`` itself, uncopied."""
+    rows = np.flatnonzero(replaced)
     if len(rows) == 0:
         return area
     nb = idx[rows]
-    kernel = np.where(border[nb], np.float32(0.0), w[rows])
+    kernel = np.where(sources[nb], w[rows], np.float32(0.0))
     total = kernel.sum(axis=1, dtype=np.float64)
     mean = (kernel * np.asarray(area, np.float32)[nb]).sum(axis=1, dtype=np.float64)
     out = np.array(area, np.float64)
@@ -229,8 +250,9 @@ def area_weights(
     """(N,) float32 finite positive area weights A with Σ_j A_j Ĝ_j(p_k) ≈ 1 at every centre.
 
     Start from A = 1 / S(A=1) (each surfel takes its share of the local kernel density), then
-    ``iterations`` damped steps A <- A * S(A)^-0.7, after each of which the border surfels
-    (``_border_rows``) take their inner neighbours' mean weight. The k-NN lists, kernel values
+    ``iterations`` damped steps A <- A * S(A)^-0.7, after each of which the border band
+    (``_border_band``) takes its inner neighbours' mean weight and the border surfels
+    (``_border_rows``) then that of the band and the inner ones. The k-NN lists, kernel values
     and border are computed once; each step is a gather and a row sum. A surfel whose sum is
     0 — possible only for a zero radius, whose kernel is empty — gets the isolated-disc area
     2 pi sigma^2 M, or, for a zero radius, the median weight of the others (it covers nothing,
@@ -248,6 +270,8 @@ def area_weights(
     with progress.bar(iterations + 2, f"area weights of {n} surfels", unit="step") as steps:
         idx, w = _neighbour_kernels(position, normal, radius, k, neighbours)
         border = _border_rows(position, normal, idx, w) if borders else np.zeros(n, bool)
+        band = _border_band(idx, border)
+        inner = ~(border | band)
         steps.update()
 
         def centre_sums(a: np.ndarray) -> np.ndarray:
@@ -261,7 +285,8 @@ def area_weights(
         for _ in range(iterations):
             s = centre_sums(area)
             area = np.where(live, area * np.where(live, s, 1.0) ** -DAMPING, 0.0)
-            area = _inner_neighbour_weights(area, idx, w, border)
+            area = _inner_neighbour_weights(area, idx, w, band, inner)
+            area = _inner_neighbour_weights(area, idx, w, border, ~border)
     return _repair(area, radius).astype(np.float32)
 
 
