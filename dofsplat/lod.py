@@ -82,6 +82,15 @@ class Hierarchy:
                           np.einsum("ij,ij->i", self.axis_v, self.axis_v))
 
     @functools.cached_property
+    def contrasted_nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The nodes whose colour contrast exceeds LOD_COLOR_TOLERANCE (the only ones
+        ``_color_allowance`` can give less than 1) and their unit normals (u x v), once per
+        hierarchy: a frame then needs only their facing."""
+        node = np.flatnonzero(self.color_deviation > LOD_COLOR_TOLERANCE)
+        normal = np.cross(self.axis_u[node], self.axis_v[node])
+        return node, normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+
+    @functools.cached_property
     def subtree_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(M,) per node, for the cull of ``select_nodes``: the largest distance from its
         centre of a node centre below it (scene units), and the largest long-axis sigma of it
@@ -274,7 +283,7 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     z_safe = np.maximum(z, view.near)
     coc = view.coc_per_inverse_depth * np.abs(1.0 / z_safe - view.inverse_focus)
     blur = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
-    allowed = blur * _color_allowance(h, m, anchor, first_coarse)
+    allowed = blur * _color_allowance(h, view, anchor, first_coarse)
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
@@ -300,24 +309,21 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     return np.flatnonzero(selected & ~outside)
 
 
-def _color_allowance(h: Hierarchy, view_from_local: np.ndarray, anchor: np.ndarray,
-                     first: int) -> np.ndarray:
+def _color_allowance(h: Hierarchy, view: View, anchor: np.ndarray, first: int) -> np.ndarray:
     """(M - first,) the factor, at most 1, on the LOD blur each node from ``first`` on may add:
     the colour error a node's extra blur brings grows with the contrast it blurs, so beyond
     LOD_COLOR_TOLERANCE the allowance shrinks in proportion to it. The contrast counts times
     the cosine of the viewing angle: a receding surface's texture is compressed on screen
     along its slope, where the blur averages more of it and the extra blur changes less."""
     allowance = np.ones(len(h) - first)
-    # Only a node above the tolerance can get less than 1: the facing of those alone.
-    rows = np.flatnonzero(h.color_deviation[first:] > LOD_COLOR_TOLERANCE)
-    node = rows + first
-    rotation = view_from_local[:3, :3]
-    eye_position = (h.position[node] - anchor) @ rotation.T + view_from_local[:3, 3]
-    eye_normal = np.cross(h.axis_u[node], h.axis_v[node]) @ rotation.T
-    facing = np.abs(np.einsum("ij,ij->i", eye_normal, eye_position)) / np.maximum(
-        np.linalg.norm(eye_normal, axis=1) * np.linalg.norm(eye_position, axis=1), 1e-300)
-    allowance[rows] = LOD_COLOR_TOLERANCE / np.maximum(h.color_deviation[node] * facing,
-                                                       LOD_COLOR_TOLERANCE)
+    node, normal = h.contrasted_nodes
+    keep = node >= first
+    node, normal = node[keep], normal[keep]
+    to_node = h.position[node] - (anchor + view.eye_local)
+    facing = np.abs(np.einsum("ij,ij->i", normal, to_node)) / np.maximum(
+        np.sqrt(np.einsum("ij,ij->i", to_node, to_node)), 1e-300)
+    allowance[node - first] = LOD_COLOR_TOLERANCE / np.maximum(h.color_deviation[node] * facing,
+                                                               LOD_COLOR_TOLERANCE)
     return allowance
 
 
