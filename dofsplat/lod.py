@@ -282,8 +282,8 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
     z = -(h.position[coarse] @ m[2, :3] + (m[2, 3] - anchor @ m[2, :3]))
     z_safe = np.maximum(z, view.near)
     coc = view.coc_per_inverse_depth * np.abs(1.0 / z_safe - view.inverse_focus)
-    blur = lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
-    allowed = blur * _color_allowance(h, view, anchor, first_coarse)
+    allowed = (lod_bias * ((view.kappa * coc) ** 2 + view.prefilter_variance)
+               * _color_allowance(h, view, anchor, first_coarse))
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
     acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
