@@ -305,9 +305,9 @@ DEFAULT_LOD_BIAS = 0.25
 #: lod._color_allowance). An extra blur's colour error grows with the contrast it blurs. 0.03
 #: at 200x150 against accum 256: partial occlusion 42.3 -> 51.2 dB for 1.6 % more splats,
 #: default 39.92 -> 40.02 for 2.7 % more, igea 42.55 -> 43.50, chameleon 41.96 -> 42.11, milk
-#: carton 49.15 -> 48.87 (its scan's edge, where the coverage is 1.1, is drawn finer); 0.1:
-#: partial occlusion 44.3 dB; 0.01: 53.7 dB, the default 8.7 % more splats. Without the cosine
-#: 0.03 drew the default's receding checker floor at 24 % more splats.
+#: carton 49.15 -> 48.87 (its scan's edge, where the coverage was 1.1, drawn finer); 0.01:
+#: 53.7 dB, the default 8.7 % more splats. Without the cosine 0.03 drew the default's receding
+#: checker floor at 24 % more splats (and 0.1 / 0.05 gave partial occlusion 44.3 / 48.0 dB).
 LOD_COLOR_TOLERANCE = 0.03
 #: ... or where its footprint (the long axis's sigma, px) is at most this, blurred or not: below a
 #: pixel the children's detail is gone in the prefilter and the pixel grid anyway. 0.5 px drew a
