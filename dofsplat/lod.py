@@ -316,9 +316,7 @@ def _color_allowance(h: Hierarchy, view: View, anchor: np.ndarray, first: int) -
     the cosine of the viewing angle: a receding surface's texture is compressed on screen
     along its slope, where the blur averages more of it and the extra blur changes less."""
     allowance = np.ones(len(h) - first)
-    node, normal = h.contrasted_nodes
-    keep = node >= first
-    node, normal = node[keep], normal[keep]
+    node, normal = h.contrasted_nodes  # all coarse: level 0's contrast is 0
     to_node = h.position[node] - (anchor + view.eye_local)
     facing = np.abs(np.einsum("ij,ij->i", normal, to_node)) / np.maximum(
         np.sqrt(np.einsum("ij,ij->i", to_node, to_node)), 1e-300)

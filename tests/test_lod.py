@@ -49,6 +49,7 @@ def test_hierarchy_conserves_area_and_coarsens(floor_hierarchy):
         assert np.all((p >= h.level_offsets[level + 1]) & (p < h.level_offsets[level + 2]))
     assert np.all(h.parent[h.level_offsets[-2]:] == -1)
     assert np.all(h.lod_variance[: h.level_offsets[1]] == 0)
+    assert np.all(h.color_deviation[: h.level_offsets[1]] == 0)  # so contrasted nodes are coarse
     assert np.all(h.lod_variance >= 0) and np.isfinite(h.axis_u).all()
     # A flat floor's nodes stay flat: their normals (u x v) point up.
     n = np.cross(h.axis_u, h.axis_v)
