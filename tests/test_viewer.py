@@ -550,6 +550,33 @@ def _srgb8(linear: np.ndarray) -> np.ndarray:
     return np.round(linear_to_srgb(np.asarray(linear)[..., :3]) * 255)
 
 
+@pytest.mark.parametrize("level", range(1, 8))
+def test_display_scales_every_interaction_level_by_the_nearest_texel(renderer, level):
+    """The display's upscale is texel = floor(pixel * size / shown) from the top-left corner at
+    every rung's scale, not only those that divide the window (0.35 does not): which rung a
+    drag draws depends on the machine's speed, so each is checked here without a window."""
+    from dofsplat.viewer.display import ImageDisplay
+    from dofsplat.viewer.interaction import LEVELS
+
+    ctx = renderer.ctx
+    w, h = round(W * LEVELS[level].scale), round(H * LEVELS[level].scale)
+    small = np.random.default_rng(level).random((h, w, 4)).astype(np.float32)
+    origin = (7, 5)  # the image's lower-left corner, as the panel beside it offsets it
+    fbo = ctx.simple_framebuffer((W + 20, H + 10), components=4)
+    fbo.use()
+    display = ImageDisplay(ctx)
+    try:
+        display.upload(small)
+        display.draw(origin, (W, H))
+        window = np.frombuffer(fbo.read(components=3), np.uint8).reshape(H + 10, W + 20, 3)
+    finally:
+        display.release()
+        fbo.release()
+    top = H + 10 - origin[1] - H  # the framebuffer reads bottom up: flip, then crop
+    part = window[::-1][top:top + H, origin[0]:origin[0] + W]
+    assert np.abs(part.astype(np.float64) - _srgb8(_upscaled(small, (W, H)))).max() <= 1.0
+
+
 def test_drag_shows_reduced_frames_then_the_full_image(home):
     centre = _window_point(home, W // 2, H // 2)
     home.call("on_cursor_pos", None, *centre)

@@ -34,8 +34,13 @@ vec3 srgb(vec3 c) {
 }
 void main() {
     ivec2 size = textureSize(image, 0);
-    ivec2 p = (ivec2(gl_FragCoord.xy) - origin) * size / shown_size;
-    vec3 c = texelFetch(image, ivec2(p.x, size.y - 1 - p.y), 0).rgb;
+    // Window pixel -> image texel counted from the image's top-left corner (its rows are top
+    // down), so the mapping is texel = floor(pixel * size / shown_size) whatever the scale:
+    // counting rows from the bottom edge instead would round the other way wherever the
+    // scale does not divide the size.
+    ivec2 q = ivec2(gl_FragCoord.xy) - origin;
+    ivec2 from_top = ivec2(q.x, shown_size.y - 1 - q.y);
+    vec3 c = texelFetch(image, from_top * size / shown_size, 0).rgb;
     out_color = vec4(srgb(c), 1.0);
 }
 """
