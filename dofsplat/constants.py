@@ -254,7 +254,7 @@ LENS_VISIBILITY_BLURRED_RATIO = 0.5
 #: What it leaves (ef1ce10, the scenes at 200 px wide against accum 256): the chessboard's table,
 #: 0.06 below the board, lies 0.11 behind it in view depth at the near ranks, about the front's
 #: merge range there (0.11: its 4 px LOD nodes at a grazing angle), so most table splats pass as
-#: the front itself (weight 1) and make 2-17 % of the board's layers near the image's bottom
+#: the front itself (weight 1) and make up to 17 % of the board's layers near the image's bottom
 #: (1.8 % over its lower third; accum: none). The front's merge range halved (or quartered) for
 #: this test lost 1.1 (0.5) dB on the chessboard, 0.1 (0.6) on the default scene; the front's
 #: coverage read as opaque from 0.5 (its level inside a surface scatters 0.57-1.67 over the
