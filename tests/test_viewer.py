@@ -555,11 +555,13 @@ def test_display_scales_every_interaction_level_by_the_nearest_texel(renderer, l
     """The display's upscale is texel = floor(pixel * size / shown) from the top-left corner at
     every rung's scale, not only those that divide the window (0.35 does not): which rung a
     drag draws depends on the machine's speed, so each is checked here without a window."""
+    from dofsplat.scene import Scene
     from dofsplat.viewer.display import ImageDisplay
-    from dofsplat.viewer.interaction import LEVELS
+    from dofsplat.viewer.interaction import LEVELS, level_scene
 
     ctx = renderer.ctx
-    w, h = round(W * LEVELS[level].scale), round(H * LEVELS[level].scale)
+    camera = level_scene(apply_overrides(Scene(), width=W, height=H), LEVELS[level]).camera
+    w, h = camera.width, camera.height  # the size the viewer renders this rung at
     small = np.random.default_rng(level).random((h, w, 4)).astype(np.float32)
     origin = (7, 5)  # the image's lower-left corner, as the panel beside it offsets it
     fbo = ctx.simple_framebuffer((W + 20, H + 10), components=4)
@@ -572,7 +574,7 @@ def test_display_scales_every_interaction_level_by_the_nearest_texel(renderer, l
     finally:
         display.release()
         fbo.release()
-    top = H + 10 - origin[1] - H  # the framebuffer reads bottom up: flip, then crop
+    top = 10 - origin[1]  # rows above the image, once the bottom-up read-back is flipped
     part = window[::-1][top:top + H, origin[0]:origin[0] + W]
     assert np.abs(part.astype(np.float64) - _srgb8(_upscaled(small, (W, H)))).max() <= 1.0
 
