@@ -2,6 +2,7 @@
 goes to a temporary file in its target's folder and is renamed over the target only once
 complete, so a crash, a full disk or an error never leaves half a file under the final name."""
 
+import glob
 import os
 import tempfile
 from collections.abc import Iterator
@@ -36,3 +37,12 @@ def atomic_output(path: Path, *, suffix: str = "", what: str = "") -> Iterator[P
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def remove_stale_temporaries(path: Path, *, suffix: str = "") -> None:
+    """Remove the temporaries that ``atomic_output(path, suffix=suffix)`` left beside ``path``
+    in a run that was killed before renaming them (a kill -9 runs no clean-up). Only for a
+    writer that owns ``path`` and is about to write it again: another live writer's temporary
+    would go too."""
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*{suffix}"):
+        tmp.unlink(missing_ok=True)

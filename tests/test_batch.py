@@ -205,6 +205,22 @@ def test_batch_renders_frames_and_manifest_then_skips_them(in_tmp, capsys):
     assert read_image(files[0]).shape == (24, 32, 3)
 
 
+def test_a_rerun_removes_the_temporaries_a_killed_run_left(in_tmp):
+    """A run killed between atomic_output's temporary and its rename (kill -9: no clean-up)
+    leaves `.manifest.json.<random>` or `.f_000.png.<random>.png`; the next run of the same
+    batch removes both and leaves other hidden files alone."""
+    spec = _spec(in_tmp, frames=2, extra="[settings]\nwidth = 16\nheight = 12\n")
+    out = in_tmp / "out"
+    out.mkdir()
+    stale = [out / ".manifest.json.k1ll3d", out / ".f_000.png.k1ll3d.png"]
+    for path in stale:
+        path.write_text("half")
+    unrelated = out / ".keep"
+    unrelated.write_text("mine")
+    assert run_batch(spec, progress=False)["rendered"] == 2
+    assert sorted(out.glob(".*")) == [unrelated]
+
+
 @pytest.mark.parametrize(("args", "needle"), [
     (["-o", "/proc/f_##.png"], "/proc/manifest.json: cannot write in folder /proc"),
     (["--manifest", "/proc/m.json"], "/proc/m.json: cannot write in folder /proc"),

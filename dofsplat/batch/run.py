@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dofsplat.atomic import remove_stale_temporaries
 from dofsplat.batch.spec import (
     BatchSpec,
     apply_frame,
@@ -229,13 +230,13 @@ def _prepare_output_folders(spec: BatchSpec, todo: list[FrameTask]) -> None:
             check_folder_takes_files(folder, path)
 
 
-def _remove_stale_temporaries(tasks: list[FrameTask]) -> None:
-    """Temporary files a killed run left beside the frames it was writing (write_image names
-    them ``.<stem>.<random><suffix>``)."""
+def _remove_stale_temporaries(manifest: Path, tasks: list[FrameTask]) -> None:
+    """Temporary files a killed run left beside the manifest and the frames it was writing
+    (write_json_atomic's and write_image's, through atomic_output)."""
+    remove_stale_temporaries(manifest)
     for task in tasks:
         path = Path(task.path)
-        for tmp in path.parent.glob(f".{path.stem}.*{path.suffix}"):
-            tmp.unlink(missing_ok=True)
+        remove_stale_temporaries(path, suffix=path.suffix)
 
 
 def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
@@ -270,7 +271,7 @@ def run_batch(spec_path: str | Path, *, jobs: int = 1, force: bool = False,
         spec = dataclasses.replace(spec, manifest=Path(manifest))
     todo, entries = plan(spec, force)
     _prepare_output_folders(spec, todo)
-    _remove_stale_temporaries(todo)
+    _remove_stale_temporaries(spec.manifest, todo)
     failed: dict[int, str] = {}
     by_frame = {t.frame: t for t in todo}
     start = time.perf_counter()
