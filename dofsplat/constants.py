@@ -178,18 +178,19 @@ def mask_finished_depth(layer: int) -> float:
 #: silhouette against the empty background stays anti-aliased. 0.25 is about the coverage at the
 #: edge of a silhouette's outermost discs, where the single layer's visibility bound ends.
 OPAQUE_COVERAGE = 0.25
-#: Two consecutive layers are one surface (their sums are merged before compositing) when their
-#: mean depths differ by less than this many times the sum of their mean same-surface ranges
-#: (a range-based rule rather than a fraction of depth, so that a transparent sheet close in
-#: front of a wall is not merged with it; 0.5 measured best of 0.5 / 1 / 1.5, see above).
+#: Two consecutive layers are one surface (the resolve groups them) when their mean depths differ
+#: by less than this many times the sum of their mean same-surface ranges (a range-based rule
+#: rather than a fraction of depth, so that a transparent sheet close in front of a wall is not
+#: merged with it; 0.5 measured best of 0.5 / 1 / 1.5, see above). Inside a group the layers'
+#: coverages are disjoint areas taken front to back (resolve.frag). That replaced a merge of the
+#: summed sums wherever the coverages added up to at most 1.25 (and "over" above it), whose
+#: switch showed as a stair-stepped line where a blurred sphere's fringe meets the floor. Against
+#: accum at 200x150 (the scans: their own lenses; "default strong": 160x120, CoC 16 px): default
+#: 40.02 -> 41.04, default strong 38.05 -> 39.09, chessboard 33.48 -> 33.56, bunnies 42.22 ->
+#: 42.27 dB, the other scenes within 0.02 dB. With the areas, 0.35 instead of 0.5 gained
+#: 0.2-0.4 dB on the scans but lost 0.3-0.4 on the default scene; 0.75 and 1 lost 0.4-1.4 dB
+#: on the scans, the chessboard and default strong.
 LAYER_MERGE_RANGES = 0.5
-#: ... and when their coverages add up to at most 1 plus this: pieces of one surface split over
-#: layers sum to about its coverage (1 inside, within the area weights' ripple), while two
-#: surfaces that each cover the pixel, one behind the other, sum to about 2 (occlusion).
-#: Default scene vs accum 256 (before the lens-shear weight), CoC 2 / 8 / 32 px: without the
-#: coverage test 42.9 / 36.1 / 28.6 dB, with it 43.5 / 38.3 / 28.3 dB; a slack of 0.1 or 0.5
-#: instead of 0.25 lost 0.5-1.5 dB.
-MERGE_COVERAGE_SLACK = 0.25
 
 # --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -
 #: A blurred view of surfels weights each splat that its pinhole view hides behind a nearer surface
@@ -399,7 +400,6 @@ GLSL_DEFINES: dict[str, float | int] = {
     "MASK_TILES_PER_QUAD": MASK_TILES_PER_QUAD,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
-    "MERGE_COVERAGE_SLACK": MERGE_COVERAGE_SLACK,
     "MAX_LIGHTS": MAX_LIGHTS,
     "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
     "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,

@@ -6,12 +6,15 @@ thresholds sit a few dB under the measured splat figures. The postfilter baselin
 clearly worse where it is known to fail (partial occlusion).
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from conftest import make_scene, psnr
 from truth import accum_truth
 
 from dofsplat.constants import OPAQUE_BLURRED_LAYERS, PINHOLE_LAYERS
+from dofsplat.reference import resolve_pass
 
 W, H = 120, 90
 
@@ -136,3 +139,29 @@ def test_layers_only_as_needed(renderer):
     from dofsplat.scene.config import apply_overrides
     renderer.render(apply_overrides(_scene(opaque, aperture=0.06, focus=3.0), layers=1))
     assert renderer.stats["layers"] == 1
+
+
+def test_resolve_takes_one_surfaces_coverages_as_disjoint_areas():
+    """The resolve's grouping (twin of resolve.frag; test_twin holds the GPU to it): inside one
+    surface a layer adds min(its coverage, the area left free), so the share of the layer behind
+    changes smoothly with the coverages, where the former rule (merge the sums up to a summed
+    coverage of 1.25, else "over") jumped; layers far apart in depth composite "over"."""
+    red, green, background = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.zeros(3)
+
+    def resolve(front: float, back: float, back_depth: float = 1.0) -> np.ndarray:
+        def layer(coverage: float, color: np.ndarray, depth: float):
+            cw = np.array([[[*(coverage * color), coverage]]])
+            dor = np.array([[[coverage * depth, coverage, coverage * 0.1, coverage]]])
+            return cw, dor
+        layers = [layer(front, red, 1.0), layer(back, green, back_depth)]
+        return resolve_pass([c for c, _ in layers], [d for _, d in layers],
+                            SimpleNamespace(width=1, height=1), background, False)[0, 0]
+
+    np.testing.assert_allclose(resolve(0.6, 0.4), [0.6, 0.4, 0, 1])  # pieces of one surface
+    np.testing.assert_allclose(resolve(1.0, 1.0), [1.0, 0, 0, 1])  # the front covers: occlusion
+    np.testing.assert_allclose(resolve(0.7, 0.6), [0.7, 0.3, 0, 1])  # the rest of the pixel
+    # a surface 2 units behind (beyond half the summed ranges): "over"
+    np.testing.assert_allclose(resolve(0.5, 0.5, back_depth=3.0), [0.5, 0.25, 0, 0.75])
+    # the back layer's share, as the summed coverage passes the former threshold of 1.25
+    shares = [resolve(0.8, back)[1] for back in np.linspace(0.3, 0.6, 31)]
+    assert np.abs(np.diff(shares)).max() <= 0.011

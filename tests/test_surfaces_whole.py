@@ -1,5 +1,5 @@
 """Surfaces that stay whole under strong blur (docs/design-notes.md: the lens-shear weight and
-the coverage-aware layer merge), each against the lens-sampling ground truth.
+the layers of one surface as disjoint areas), each against the lens-sampling ground truth.
 
 Thresholds sit a couple of dB under the measured figures (printed with pytest -s) and far above
 what the previous resolve gave on the same scene (noted beside each).
@@ -107,3 +107,25 @@ def test_hidden_table_stays_hidden_under_an_opaque_board(renderer):
     # Measured 0.002 (before the tangent-plane range: 0.31, the light squares pulled halfway to
     # the table's colour).
     assert diff <= 0.02
+
+
+def test_blurred_sphere_meets_the_floor_without_a_line(renderer):
+    """The default scene at 160x120 with a 16 px CoC (the trade benchmark's strong case): under
+    the blurred red sphere its fringe and the floor in front of it share a surface of layers.
+    While the resolve merged their sums only where their coverages added up to at most 1.25
+    (and composited "over" above that), the switch drew a stair-stepped line across the
+    fringe's lower edge; the coverages as disjoint areas change the share smoothly
+    (resolve.frag)."""
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=160, height=120)
+    scene = apply_overrides(scene, aperture_radius=aperture_for_coc(scene, 16.0))
+    truth = accum_truth(renderer, scene, samples=128)
+    fast = renderer.render(scene)
+    region = (slice(85, 115), slice(5, 60))  # under the sphere, rows from the top
+    db = psnr(fast[region], truth[region])
+    # the largest row-to-row step of the fast image beyond the truth's own
+    step = np.abs(np.diff(fast[region][..., :3], axis=0)
+                  - np.diff(truth[region][..., :3], axis=0)).max()
+    print(f"under the blurred sphere: {db:.2f} dB, largest extra step {step:.3f}")
+    # Measured against accum 512: 33.7 dB and 0.063 (the threshold rule: 31.2 dB and 0.111).
+    assert db >= 32.5
+    assert step <= 0.085

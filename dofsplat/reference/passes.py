@@ -15,7 +15,6 @@ from dofsplat.constants import (
     LARGEST_BOUND,
     LAYER_BOUND_SIGMA,
     LAYER_MERGE_RANGES,
-    MERGE_COVERAGE_SLACK,
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
 )
@@ -169,46 +168,55 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
 
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
                  view: View, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
-    """Normalise, merge layers of one surface, composite front to back over the background.
-    Colour and coverage come from ``color_weights``; presence, merging and the mean depth, range
-    and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in
-    resolve.frag. A layer's pixel below EMPTY_COVERAGE decides no merge: it joins the open
-    group, or is composited alone where none is open. Returns (H, W, 4) RGBA in GL orientation;
-    A is the total coverage 1 - transmittance."""
+    """Normalise, group the layers of one surface, composite the groups front to back over the
+    background. Inside a group the layers' coverages are disjoint areas of the pixel, taken
+    front to back (a layer adds min(coverage, the area its group leaves free)); a group
+    composites with alpha = area * area-weighted opacity. Colour and coverage come from
+    ``color_weights``; presence, grouping and the mean depth, range and opacity from
+    ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in resolve.frag. A
+    layer's pixel below EMPTY_COVERAGE decides no grouping: it joins the open group, or is
+    composited alone where none is open. Returns (H, W, 4) RGBA in GL orientation; A is the
+    total coverage 1 - transmittance."""
     shape = (view.height, view.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
-    group_cw = np.zeros((*shape, 4))
+    group_light = np.zeros((*shape, 3))
+    group_area = np.zeros(shape)
+    group_opacity = np.zeros(shape)
     group_dor = np.zeros((*shape, 4))
 
-    def composite(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
-        nonlocal composited, transmittance
-        weight = np.where(mask, cw[..., 3], 1.0)
-        opacity = dor[..., 1] / np.where(mask, dor[..., 3], 1.0)
+    def add_to_group(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
+        weight = cw[..., 3]
         coverage = weight / OPAQUE_COVERAGE if single_layer_resolve else weight
-        alpha = np.where(mask, np.clip(coverage, 0, 1) * opacity, 0.0)
+        area = np.where(mask, np.clip(coverage, 0.0, 1.0 - group_area), 0.0)
         color = cw[..., :3] / np.where(weight > 0, weight, 1.0)[..., None]
-        composited = composited + (transmittance * alpha)[..., None] * color
-        transmittance = transmittance * (1 - alpha)
+        opacity = dor[..., 1] / np.where(mask, dor[..., 3], 1.0)
+        group_light[...] += area[..., None] * color
+        group_opacity[...] += area * opacity
+        group_area[...] += area
+        group_dor[mask] += dor[mask]
+
+    def composite_group(mask: np.ndarray) -> None:
+        nonlocal composited, transmittance
+        lit = mask & (group_area > 0)
+        opacity = group_opacity / np.where(lit, group_area, 1.0)
+        light = np.where(lit, transmittance * opacity, 0.0)[..., None] * group_light
+        composited = composited + light
+        transmittance = np.where(lit, transmittance * (1 - group_area * opacity), transmittance)
+        for buffer in (group_light, group_area, group_opacity, group_dor):
+            buffer[mask] = 0
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
         open_group = group_dor[..., 3] > 0
         faint = (dor[..., 3] > 0) & (dor[..., 3] < EMPTY_COVERAGE)
-        composite(faint & ~open_group, cw, dor)
-        join = faint & open_group
         present = dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
         gw = np.where(open_group, group_dor[..., 3], 1.0)
         gap = dor[..., 0] / w - group_dor[..., 0] / gw
         same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
-        same &= group_dor[..., 3] + dor[..., 3] <= 1.0 + MERGE_COVERAGE_SLACK
-        close = present & open_group & ~same
-        composite(close, group_cw, group_dor)
-        group_cw[close] = 0
-        group_dor[close] = 0
-        add = present | join
-        group_cw[add] += cw[add]
-        group_dor[add] += dor[add]
-    composite(group_dor[..., 3] > 0, group_cw, group_dor)
+        composite_group(present & open_group & ~same)
+        add_to_group(present | faint, cw, dor)
+        composite_group(faint & ~open_group)
+    composite_group(group_dor[..., 3] > 0)
     rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
     return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)
