@@ -219,9 +219,18 @@ LENS_VISIBILITY_RAMP_PX = 4.0
 #: The pinhole front layer is drawn from its own LOD cut, of the pinhole view with nodes down
 #: to this footprint (sigma, px; DEFAULT_LOD_FOOTPRINT_PX). The blurred view's cut, whose
 #: nodes are as wide as its blur allows (~8 px sigma at 32 px), smears the nearer surface's
-#: edge: 33.89 / 32.09 dB at 32 / 64 px, where this cut (1186 nodes of the default scene at
-#: 160x120) scores 34.03 / 32.24 and the full pinhole cut (92314) 34.04 / 32.27.
-LENS_VISIBILITY_FOOTPRINT_PX = 4.0
+#: edge: 33.89 / 32.09 dB at 32 / 64 px, where a cut down to 4 px (1186 nodes of the default
+#: scene at 160x120) scored 34.03 / 32.24 and the full pinhole cut (92314) 34.04 / 32.27.
+#: Small objects need a finer front: a 4 px node is as wide as a chessboard pawn's collar, and
+#: the pawn's parts hidden just behind each other were weighted by a smeared front. Against
+#: accum at 200x150 (default strong: 160x120, CoC 16 px), 4 / 3 / 2 / 1.5 / 1 / 0.5 px: the
+#: chessboard 33.56 / 34.41 / 36.05 / 36.65 / 37.88 / 38.12 dB, the bunnies 42.27 / 42.87 /
+#: 43.42 / 43.69 / 43.76 / 43.95, default strong 39.09 / 39.20 / 39.43 / 39.45 / 39.66 / 39.73,
+#: milk carton 49.66 -> 50.00 at 2 px, igea 43.53 -> 43.78, the rest within 0.2 dB. The front
+#: of default strong took 15 / 18 / 29 ms of a ~140 ms frame at 4 / 3 / 2 px (1186 / 2312 /
+#: 6734 nodes; 1.5 px: 11811, 1 px: 1.3x the frame, 0.5 px: 2.2x): 2 px is where the accuracy
+#: still pays for the time.
+LENS_VISIBILITY_FOOTPRINT_PX = 2.0
 #: That weight ("seen by the lens": 1 - the share of the lens the nearer surface blocks) is right
 #: where the nearer surface is blurred too: its fringe, composited "over", covers little of
 #: where the hidden light lands. Behind a sharp surface the light the lens blocks is what

@@ -15,7 +15,7 @@ from dofsplat.gl.passes import read_texture
 from dofsplat.pipeline import uses_lens_visibility
 from dofsplat.reference.lens_visibility import PinholeFront, disc_taps, lens_visibility_pass
 from dofsplat.reference.render import render_view
-from dofsplat.scene.config import apply_overrides
+from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
 from dofsplat.splats import scene_splats
 
 
@@ -24,6 +24,9 @@ def _front(coverage: np.ndarray, depth: np.ndarray, merge_range: float = 0.0,
     return PinholeFront(coverage, depth, np.full(depth.shape, merge_range),
                         np.full(depth.shape, opacity))
 
+
+#: The project's scene files.
+REPO_SCENES = DEFAULT_SCENE_PATH.parent
 
 #: The focus at depth 2, 100 px of CoC per unit of 1/z: depth 8 -> rho -37.5, 4 -> -25,
 #: 4.5 -> -27.8, 1.5 -> +16.7, 1 -> +50 (in front of the focus). A CoC of |rho| px spans
@@ -190,3 +193,25 @@ def test_a_box_on_a_board_hides_its_bottom(renderer):
     without = renderer.render(apply_overrides(scene, lens_visibility=False))
     print(f"plinth on board: {psnr(without, truth):.2f} -> {psnr(with_weight, truth):.2f} dB")
     assert psnr(with_weight, truth) - psnr(without, truth) >= 0.8  # measured 36.83 -> 38.15
+
+
+def test_a_blurred_pawns_parts_hidden_behind_each_other(renderer, monkeypatch):
+    """The chessboard's blurred pawn f2 (plinth, collar and two spheres, each a few px across)
+    on its board: its parts hidden just behind each other share a layer, and the lens decides
+    how much of each shows from a pinhole front layer of its own LOD cut. Cut down to 4 px
+    nodes that front smeared parts as wide as one node (measured 26.8 dB over the pawn, 29.2
+    with the 2 px cut of LENS_VISIBILITY_FOOTPRINT_PX)."""
+    import dofsplat.pipeline
+
+    scene = load_scene(REPO_SCENES / "chessboard.toml")
+    scene = apply_overrides(replace(scene, models=[m for m in scene.models
+                                                   if "white pawn f2" in m.name
+                                                   or m.name == "board"]),
+                            width=160, height=120)
+    truth = accum_truth(renderer, scene, samples=64)
+    pawn = (slice(68, 120), slice(104, 160))  # rows from the top
+    fine = psnr(renderer.render(scene)[pawn], truth[pawn])
+    monkeypatch.setattr(dofsplat.pipeline, "LENS_VISIBILITY_FOOTPRINT_PX", 4.0)
+    coarse = psnr(renderer.render(scene)[pawn], truth[pawn])
+    print(f"blurred pawn: front cut down to 4 px {coarse:.2f} dB, to 2 px {fine:.2f} dB")
+    assert fine - coarse >= 1.5
