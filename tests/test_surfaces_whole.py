@@ -129,3 +129,58 @@ def test_blurred_sphere_meets_the_floor_without_a_line(renderer):
     # Measured against accum 512: 33.7 dB and 0.063 (the threshold rule: 31.2 dB and 0.111).
     assert db >= 32.5
     assert step <= 0.085
+
+
+@pytest.mark.parametrize("models", [None, ["floor"], ["near sphere"]])
+def test_forced_layers_leave_one_surface_whole(renderer, models):
+    """A pinhole frame peeled into 4 bounded layers (``--layers 4``) equals the default frame
+    (two, the second unbounded): the layers of one surface add up to it whatever their count,
+    on the default scene, its receding floor alone and a sphere alone (measured 47.7 dB, 97 dB
+    and identical)."""
+    scene = apply_overrides(load_scene(DEFAULT_SCENE_PATH), width=200, height=150,
+                            aperture_radius=0.0)
+    if models is not None:
+        scene = dataclasses.replace(scene, models=[m for m in scene.models if m.name in models])
+    default = renderer.render(scene)
+    forced = renderer.render(apply_overrides(scene, layers=4))
+    db = psnr(forced, default)
+    print(f"{models or 'default scene'}: --layers 4 against the default pinhole frame {db:.2f} dB")
+    assert db >= 45.0
+
+
+def test_blurred_floor_and_wall_meet_without_a_line(renderer):
+    """A checker floor meeting a wall at a right angle, both far behind the focus and strongly
+    blurred: across the junction the lens blends the two. At level 0 the layers show no line
+    there and the wall stays opaque. With LOD (the default) two flaws remain, printed here and
+    left for issue 12: a line across the floor a few rows below the junction (the wall's layer
+    joins the floor's surface on one row and not the next: measured 0.075 of extra step against
+    0.018 at level 0) and the coarse nodes' coverage ripple on the wall (alpha down to 0.96, the
+    black background showing through in a grid of dots)."""
+    scene = make_scene({
+        "camera": {"position": [0, 0.6, 2.0], "look_at": [0, 0.3, -1.0], "fov_y": 45,
+                   "width": 120, "height": 90},
+        "lens": {"aperture_radius": 0.08, "focus_distance": 0.8},
+        "model": [
+            {"shape": "plane", "size": [4, 4], "spacing": 0.02, "pattern": "checker",
+             "pattern_scale": 0.25, "color": [0.9, 0.85, 0.7], "color2": [0.2, 0.3, 0.5],
+             "translate": [0, 0, -1.0]},
+            {"shape": "plane", "size": [4, 2], "spacing": 0.02, "color": [0.7, 0.3, 0.2],
+             "rotate_deg": [90, 0, 0], "translate": [0, 1.0, -3.0]},
+        ],
+    })
+    truth = accum_truth(renderer, scene, samples=128)
+    wall = (slice(12, 32), slice(30, 90))  # rows from the top
+
+    def measure(image: np.ndarray) -> tuple[float, float, float]:
+        step = np.abs(np.diff(image[..., :3], axis=0) - np.diff(truth[..., :3], axis=0)).max()
+        return psnr(image, truth), float(step), float(image[wall][..., 3].min())
+
+    lod = measure(renderer.render(scene))
+    assert renderer.stats["max_coc_px"] > 8.0
+    level0 = measure(renderer.render(apply_overrides(scene, lod=False)))
+    for name, (db, step, alpha) in (("LOD", lod), ("level 0", level0)):
+        print(f"blurred floor meeting a wall, {name}: {db:.2f} dB, largest extra row step "
+              f"{step:.3f}, wall alpha from {alpha:.3f}")
+    assert level0[0] >= 48.0 and lod[0] >= 40.0  # measured 51.9 and 43.5
+    assert level0[1] <= 0.03  # no line at level 0 (measured 0.018)
+    assert level0[2] >= 0.99  # the wall opaque at level 0 (measured 0.9999)
