@@ -261,15 +261,17 @@ LENS_VISIBILITY_BLURRED_RATIO = 0.5
 #: 34.50 / 32.87; 31.23, 42.04, 41.27, 42.49, 47.67, 39.72. Without the front's tails dropped
 #: the leakage scene fell from 55.1 to 31.0 dB: at a sharp card's edge the front's mean depth
 #: was a blend of card and wall, which put the wall's splats just behind "the front".
-#: What it leaves (ef1ce10, the scenes at 200 px wide against accum 256): the chessboard's table,
-#: 0.06 below the board, lies 0.11 behind it in view depth at the near ranks, about the front's
-#: merge range there (0.11: its 4 px LOD nodes at a grazing angle), so most table splats pass as
-#: the front itself (weight 1) and make up to 17 % of the board's layers near the image's bottom
-#: (1.8 % over its lower third; accum: none). The front's merge range halved (or quartered) for
-#: this test lost 1.1 (0.5) dB on the chessboard, 0.1 (0.6) on the default scene; the front's
-#: coverage read as opaque from 0.5 (its level inside a surface scatters 0.57-1.67 over the
-#: 4 px nodes) gained 0.35 dB on the chessboard and lost 0.14-0.29 on bunnies, igea and the
-#: milk carton. Neither was kept.
+#: What it left with the front's 4 px nodes (ef1ce10, the scenes at 200 px wide against accum
+#: 256): the chessboard's table, 0.06 below the board, lies 0.11 behind it in view depth at the
+#: near ranks, about the front's merge range there (0.11: 4 px nodes at a grazing angle), so
+#: most table splats passed as the front itself (weight 1) and made up to 17 % of the board's
+#: layers near the image's bottom (1.8 % over its lower third; accum: none). The front's merge
+#: range halved (or quartered) for this test lost 1.1 (0.5) dB on the chessboard, 0.1 (0.6) on
+#: the default scene; the front's coverage read as opaque from 0.5 (its level inside a surface
+#: scattered 0.57-1.67 over the 4 px nodes) gained 0.35 dB on the chessboard and lost 0.14-0.29
+#: on bunnies, igea and the milk carton. Neither was kept. The 2 px front
+#: (LENS_VISIBILITY_FOOTPRINT_PX) has a merge range of 0.05 there, and the same table splats
+#: now weigh 0.12-0.36 on average (three sample pixels near the bottom).
 SAME_LAYER_COC_EXTENTS = 4.0
 #: The golden angle (radians) between consecutive taps of the spiral.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))

@@ -9,6 +9,7 @@ import pytest
 from conftest import CARD_OVER_WALL, make_scene, psnr
 from truth import accum_truth
 
+import dofsplat.pipeline
 from dofsplat.constants import LENS_VISIBILITY_RAMP_PX
 from dofsplat.errors import DofsplatError
 from dofsplat.gl.passes import read_texture
@@ -201,8 +202,6 @@ def test_a_blurred_pawns_parts_hidden_behind_each_other(renderer, monkeypatch):
     how much of each shows from a pinhole front layer of its own LOD cut. Cut down to 4 px
     nodes that front smeared parts as wide as one node (measured 26.8 dB over the pawn, 29.2
     with the 2 px cut of LENS_VISIBILITY_FOOTPRINT_PX)."""
-    import dofsplat.pipeline
-
     scene = load_scene(REPO_SCENES / "chessboard.toml")
     scene = apply_overrides(replace(scene, models=[m for m in scene.models
                                                    if "white pawn f2" in m.name

@@ -109,6 +109,12 @@ def test_hidden_table_stays_hidden_under_an_opaque_board(renderer):
     assert diff <= 0.02
 
 
+def extra_row_step(image: np.ndarray, truth: np.ndarray) -> float:
+    """The largest row-to-row step of ``image`` beyond the truth's own: a line the layers
+    draw across a blurred surface, which the lens's image lacks."""
+    return float(np.abs(np.diff(image[..., :3], axis=0) - np.diff(truth[..., :3], axis=0)).max())
+
+
 def test_blurred_sphere_meets_the_floor_without_a_line(renderer):
     """The default scene at 160x120 with a 16 px CoC (the trade benchmark's strong case): under
     the blurred red sphere its fringe and the floor in front of it share a surface of layers.
@@ -122,9 +128,7 @@ def test_blurred_sphere_meets_the_floor_without_a_line(renderer):
     fast = renderer.render(scene)
     region = (slice(85, 115), slice(5, 60))  # under the sphere, rows from the top
     db = psnr(fast[region], truth[region])
-    # the largest row-to-row step of the fast image beyond the truth's own
-    step = np.abs(np.diff(fast[region][..., :3], axis=0)
-                  - np.diff(truth[region][..., :3], axis=0)).max()
+    step = extra_row_step(fast[region], truth[region])
     print(f"under the blurred sphere: {db:.2f} dB, largest extra step {step:.3f}")
     # Measured against accum 512: 33.7 dB and 0.063 (the threshold rule: 31.2 dB and 0.111).
     assert db >= 32.5
@@ -172,8 +176,7 @@ def test_blurred_floor_and_wall_meet_without_a_line(renderer):
     wall = (slice(12, 32), slice(30, 90))  # rows from the top
 
     def measure(image: np.ndarray) -> tuple[float, float, float]:
-        step = np.abs(np.diff(image[..., :3], axis=0) - np.diff(truth[..., :3], axis=0)).max()
-        return psnr(image, truth), float(step), float(image[wall][..., 3].min())
+        return psnr(image, truth), extra_row_step(image, truth), float(image[wall][..., 3].min())
 
     lod = measure(renderer.render(scene))
     assert renderer.stats["max_coc_px"] > 8.0
