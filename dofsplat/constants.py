@@ -330,6 +330,22 @@ DEFAULT_LOD_BIAS = 0.25
 #: 53.7 dB, the default 8.7 % more splats. Without the cosine 0.03 drew the default's receding
 #: checker floor at 24 % more splats (and 0.1 / 0.05 gave partial occlusion 44.3 / 48.0 dB).
 LOD_COLOR_TOLERANCE = 0.03
+#: Disc kernel: a coarse node's tangent variance is at least this times its LOD variance along
+#: each axis (splat.vert's node_overlap_variance), and ``select_nodes`` counts its LOD blur this
+#: many times. Why: a node's moment-matched Gaussian has sigma ~ 0.29 L at its cell size L, and
+#: such Gaussians do not add up to a constant on their lattice; the Gaussian kernel's DOF blur
+#: smooths that away (sigma >= 0.58 L), the disc's sharp edge passes it (its transform
+#: 2 J1(x) / x at x = 2 pi R / L). A blurred wall of coarse nodes read coverage 0.958 .. 1.036 in
+#: a grid of dots (level 0: 1.000 .. 1.001), its alpha down to 0.958 over a black background
+#: (tests/test_surfaces_whole.py, the floor and the wall). At 1.45 (sigma >= 0.35 L), the
+#: selection counting it: alpha >= 0.998, for 17 % more splats at 8-64 px CoC (default scene,
+#: 320x240; 4.5 % at 2 px); against accum 256 at 200x150 partial occlusion +4.1 dB, milk carton
+#: +0.5, bunnies +0.4, leakage +0.2, chessboard and igea +0.1, the default scene and default
+#: strong -0.0, foreground/background -0.1, chameleon -0.2. The widening alone (the same cut)
+#: left alpha 0.985 and cost up to 1.2 dB; the finer cut alone left the ripple wherever R / L
+#: falls on a peak of the disc's transform. 1.6 read the same but put one dark speck on the
+#: floor under default strong's red sphere (a layer pair passing the merge test by 1 %).
+LOD_NODE_OVERLAP = 1.45
 #: ... or where its footprint (the long axis's sigma, px) is at most this, blurred or not: below a
 #: pixel the children's detail is gone in the prefilter and the pixel grid anyway. 0.5 px drew a
 #: sharp 256x192 view of the default layout at 2.1M surfels with 518k splats instead of 783k for
@@ -392,6 +408,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "DISC_PROFILE_MAX_SIGMAS": DISC_PROFILE_MAX_SIGMAS,
     "DISC_PROFILE_STEP": DISC_PROFILE_STEP,
     "DISC_RADIUS_SIGMAS_LIMIT": DISC_RADIUS_SIGMAS_LIMIT,
+    "LOD_NODE_OVERLAP": LOD_NODE_OVERLAP,
     "COC_SLOPE_LIMIT": COC_SLOPE_LIMIT,
     "SIGMA_PER_RADIUS": SIGMA_PER_RADIUS,
     "RANGE_TAN_FACTOR": RANGE_TAN_FACTOR,

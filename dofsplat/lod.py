@@ -27,7 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from dofsplat import cache, progress
-from dofsplat.constants import KERNEL_CUTOFF_SIGMA, LOD_COLOR_TOLERANCE, SIGMA_PER_RADIUS
+from dofsplat.constants import (
+    KERNEL_CUTOFF_SIGMA,
+    LOD_COLOR_TOLERANCE,
+    LOD_NODE_OVERLAP,
+    SIGMA_PER_RADIUS,
+)
 from dofsplat.surfels import Surfels, tangent_frame
 from dofsplat.version import VERSION
 from dofsplat.view import View
@@ -286,7 +291,9 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
                * _color_allowance(h, view, anchor, first_coarse))
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
-    acceptable[coarse] = ((px2_per_unit2 * h.lod_variance[coarse] <= allowed)
+    # The disc kernel widens a coarse node to LOD_NODE_OVERLAP times its LOD variance.
+    blur_per_lod = LOD_NODE_OVERLAP if view.disc_kernel else 1.0
+    acceptable[coarse] = ((px2_per_unit2 * blur_per_lod * h.lod_variance[coarse] <= allowed)
                           | (px2_per_unit2 * h.long_axis_variance[coarse]
                              <= view.lod_footprint_px ** 2)) & (
         z > view.near

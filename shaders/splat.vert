@@ -122,6 +122,17 @@ vec4 kernel_shape(mat2 V0, float coc_px, float lod_blur_px2) {
                 (V0[1][1] + disc_variance) * shrink, b);
 }
 
+// Disc kernel: what a coarse LOD node's footprint gains so that its tangent variance is at least
+// LOD_NODE_OVERLAP times its isotropic LOD variance along each axis (px^2, the tangent-plane
+// variance projected by the unit-tangent Jacobian). Why: nodes on their cell lattice tile only
+// where they overlap enough, and the disc's sharp edge passes the ripple of too narrow
+// Gaussians (dofsplat.constants.LOD_NODE_OVERLAP). Level 0 (LOD variance 0) gains nothing.
+mat2 node_overlap_variance(mat2 J_unit, float len_u, float len_v, float coc_px) {
+    if (!disc_kernel || coc_px <= 0.0) return mat2(0.0);
+    vec2 add = max(LOD_NODE_OVERLAP * in_lod_variance - vec2(len_u * len_u, len_v * len_v), 0.0);
+    return add.x * outerProduct(J_unit[0], J_unit[0]) + add.y * outerProduct(J_unit[1], J_unit[1]);
+}
+
 // The lens-shear weight slope (1/px): a blurred splat's kernel is weighted by
 // max(1 + dot(d, slope), 0) at offset d from its centre. Why: the lens point u moves the splat's
 // image by s u (s = the signed CoC radius), and where s varies across the surface the area the
@@ -177,8 +188,9 @@ void main() {
     float half_trace = 0.5 * (JJ_unit[0][0] + JJ_unit[1][1]);
     float lambda_max = half_trace + sqrt(max(half_trace * half_trace - determinant(JJ_unit), 0.0));
     // The EWA projection J (u u^T + v v^T + w w^T) J^T of the 3D Gaussian (w = 0: a surfel,
-    // whose terms then add exact zeros), plus the prefilter.
-    mat2 V0 = J * transpose(J) + outerProduct(jw, jw) + prefilter_variance * mat2(1.0);
+    // whose terms then add exact zeros), plus the prefilter and a coarse node's overlap.
+    mat2 V0 = J * transpose(J) + outerProduct(jw, jw) + prefilter_variance * mat2(1.0)
+            + node_overlap_variance(J_unit, len_u, len_v, coc_px);
     vec4 shape = kernel_shape(V0, coc_px, in_lod_variance * lambda_max);
     mat2 V = mat2(shape.x, shape.y, shape.y, shape.z);  // the kernel's shape, px^2
     float det_v = V[0][0] * V[1][1] - V[0][1] * V[1][0];

@@ -7,7 +7,7 @@ import pytest
 from conftest import make_scene, psnr
 
 from dofsplat import lod
-from dofsplat.constants import LOD_COLOR_TOLERANCE
+from dofsplat.constants import LOD_COLOR_TOLERANCE, LOD_NODE_OVERLAP
 from dofsplat.reference.setup import splat_setup
 from dofsplat.scene.camera import Lens
 from dofsplat.scene.config import DEFAULT_SCENE_PATH, apply_overrides, load_scene
@@ -71,7 +71,10 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance) * _color_allowance(
         h, frame)
     footprint2 = np.maximum((h.axis_u ** 2).sum(1), (h.axis_v ** 2).sum(1))
-    acceptable = ((frame.eta / z) ** 2 * h.lod_variance <= allowed) | (
+    # The disc kernel (the floor scene's) widens a coarse node to LOD_NODE_OVERLAP times its
+    # LOD variance, and the rule counts that.
+    assert frame.disc_kernel
+    acceptable = ((frame.eta / z) ** 2 * LOD_NODE_OVERLAP * h.lod_variance <= allowed) | (
         (frame.eta / z) ** 2 * footprint2 <= frame.lod_footprint_px ** 2)
     # The rule holds for every selected node ...
     assert np.all(acceptable[chosen])

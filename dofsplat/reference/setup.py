@@ -17,6 +17,7 @@ from dofsplat.constants import (
     DISC_RADIUS_SIGMAS_LIMIT,
     KERNEL_CUTOFF_SIGMA,
     KERNEL_TRUNCATED_MASS,
+    LOD_NODE_OVERLAP,
     MAX_BOUND_VIEWPORTS,
     RANGE_COC_FACTOR,
     RANGE_DEVIATION_FACTOR,
@@ -81,6 +82,18 @@ def kernel_shape(vxx: np.ndarray, vxy: np.ndarray, vyy: np.ndarray, coc_px: np.n
     return (vxx + disc_variance) * shrink, vxy * shrink, (vyy + disc_variance) * shrink, b
 
 
+def node_overlap_variance(lod_variance: np.ndarray, len_u: np.ndarray, len_v: np.ndarray,
+                          coc_px: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarray]:
+    """The tangent variances (scene units^2, along u and v) a coarse node's footprint gains
+    under the disc kernel, as splat.vert's node_overlap_variance(): up to LOD_NODE_OVERLAP
+    times its LOD variance along each axis (zero at level 0, for the Gaussian kernel and at
+    R = 0)."""
+    if not view.disc_kernel:
+        return np.zeros_like(coc_px), np.zeros_like(coc_px)
+    floor = np.where(coc_px > 0, LOD_NODE_OVERLAP * lod_variance, 0.0)
+    return np.maximum(floor - len_u**2, 0.0), np.maximum(floor - len_v**2, 0.0)
+
+
 def coc_weight_slope(eye: np.ndarray, eye_normal: np.ndarray, z: np.ndarray,
                      coc_px: np.ndarray, mean_variance: np.ndarray, view: View) -> np.ndarray:
     """The lens-shear weight slope of each splat, as splat.vert's coc_weight_slope()."""
@@ -141,17 +154,23 @@ def splat_setup(splats: np.ndarray, view: View, material: Material = DEFAULT_MAT
     # LOD residual: lambda_max of J J^T for unit tangents times the node's LOD variance.
     len_u = np.maximum(np.linalg.norm(eu, axis=1), 1e-30)
     len_v = np.maximum(np.linalg.norm(ev, axis=1), 1e-30)
-    a = (jxu / len_u) ** 2 + (jxv / len_v) ** 2
-    b = (jxu * jyu) / len_u**2 + (jxv * jyv) / len_v**2
-    d = (jyu / len_u) ** 2 + (jyv / len_v) ** 2
+    unit_u = np.stack([jxu, jyu]) / len_u  # J's columns for unit tangents (px per unit)
+    unit_v = np.stack([jxv, jyv]) / len_v
+    a = unit_u[0] ** 2 + unit_v[0] ** 2
+    b = unit_u[0] * unit_u[1] + unit_v[0] * unit_v[1]
+    d = unit_u[1] ** 2 + unit_v[1] ** 2
     half_trace = 0.5 * (a + d)
     lambda_max = half_trace + np.sqrt(np.maximum(half_trace**2 - (a * d - b * b), 0.0))
     lod_variance = splats["lod_variance"][:, 0].astype(np.float64)
-    # V0 = J (u u^T + v v^T + w w^T) J^T + prefilter: the EWA projection of the 3D Gaussian
-    # (w = 0 for a surfel, whose terms then add exact zeros).
-    v0xx = jxu**2 + jxv**2 + jxw**2 + view.prefilter_variance
-    v0xy = jxu * jyu + jxv * jyv + jxw * jyw
-    v0yy = jyu**2 + jyv**2 + jyw**2 + view.prefilter_variance
+    # V0 = J (u u^T + v v^T + w w^T) J^T + prefilter + a coarse node's overlap: the EWA
+    # projection of the 3D Gaussian (w = 0 for a surfel, whose terms then add exact zeros).
+    add_u, add_v = node_overlap_variance(lod_variance, len_u, len_v, coc_px, view)
+    v0xx = jxu**2 + jxv**2 + jxw**2 + view.prefilter_variance + add_u * unit_u[0] ** 2 \
+        + add_v * unit_v[0] ** 2
+    v0xy = jxu * jyu + jxv * jyv + jxw * jyw + add_u * unit_u[0] * unit_u[1] \
+        + add_v * unit_v[0] * unit_v[1]
+    v0yy = jyu**2 + jyv**2 + jyw**2 + view.prefilter_variance + add_u * unit_u[1] ** 2 \
+        + add_v * unit_v[1] ** 2
     vxx, vxy, vyy, disc_sigmas = kernel_shape(
         v0xx, v0xy, v0yy, coc_px, lod_variance * lambda_max, view)
     if alpha:  # alpha compositing keeps each splat's integrated opacity: no lens-shear weight
