@@ -337,7 +337,9 @@ def _color_allowance(h: Hierarchy, view: View, anchor: np.ndarray, first: int) -
 #: would cull each of them anyway (its bound is at most DISC_BOUND_PER_COC R + 3 sigma for the
 #: disc, 3 kappa R + 3 sigma for the Gaussian), so the image is the same and the setup pass
 #: sets up only what can be seen (the 10^7-surfel default layout's floor, which reaches below
-#: and beside the image: 2.7M of its nodes were drawn for 0.84M in view).
+#: and beside the image: 2.7M of its nodes were drawn for 0.84M in view). The factor also holds
+#: the disc kernel's widening of coarse nodes (LOD_NODE_OVERLAP: sigma up to sqrt(1.45) = 1.2
+#: times the node's own): it must stay at least sqrt(LOD_NODE_OVERLAP).
 CULL_BOUND_FACTOR = 1.25
 CULL_MARGIN_PX = 2.0
 #: Nodes finer than this level are judged by their ancestor on it (see ``select_nodes``).

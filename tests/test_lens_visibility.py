@@ -26,9 +26,6 @@ def _front(coverage: np.ndarray, depth: np.ndarray, merge_range: float = 0.0,
                         np.full(depth.shape, opacity))
 
 
-#: The project's scene files.
-REPO_SCENES = DEFAULT_SCENE_PATH.parent
-
 #: The focus at depth 2, 100 px of CoC per unit of 1/z: depth 8 -> rho -37.5, 4 -> -25,
 #: 4.5 -> -27.8, 1.5 -> +16.7, 1 -> +50 (in front of the focus). A CoC of |rho| px spans
 #: |rho| z / 1e4 in scene units: far below the gaps of the deeper rule's tests.
@@ -202,7 +199,7 @@ def test_a_blurred_pawns_parts_hidden_behind_each_other(renderer, monkeypatch):
     how much of each shows from a pinhole front layer of its own LOD cut. Cut down to 4 px
     nodes that front smeared parts as wide as one node (measured 26.8 dB over the pawn, 29.2
     with the 2 px cut of LENS_VISIBILITY_FOOTPRINT_PX)."""
-    scene = load_scene(REPO_SCENES / "chessboard.toml")
+    scene = load_scene(DEFAULT_SCENE_PATH.parent / "chessboard.toml")
     scene = apply_overrides(replace(scene, models=[m for m in scene.models
                                                    if "white pawn f2" in m.name
                                                    or m.name == "board"]),

@@ -284,3 +284,10 @@ def test_cache_reuses_and_invalidates(tmp_path, monkeypatch):
     changed.color[0] = 0.5
     with pytest.raises(pytest.fail.Exception):
         lod.load_or_build(changed)  # different content: a different key, so a rebuild
+
+
+def test_cull_bound_holds_the_widened_nodes():
+    """The cull bounds a subtree by CULL_BOUND_FACTOR times its largest sigma; the disc kernel
+    widens a coarse node's sigma up to sqrt(LOD_NODE_OVERLAP) times its own, which that factor
+    must hold (else the cull would drop nodes that reach the image)."""
+    assert lod.CULL_BOUND_FACTOR ** 2 >= LOD_NODE_OVERLAP
