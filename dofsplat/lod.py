@@ -291,8 +291,9 @@ def select_nodes(h: Hierarchy, view: View, anchor: np.ndarray, lod_bias: float, 
                * _color_allowance(h, view, anchor, first_coarse))
     acceptable = np.ones(len(h), bool)
     px2_per_unit2 = (view.eta / z_safe) ** 2
-    # The disc kernel widens a coarse node to LOD_NODE_OVERLAP times its LOD variance.
-    blur_per_lod = LOD_NODE_OVERLAP if view.disc_kernel else 1.0
+    # The disc kernel widens a blurred coarse node (CoC > 0, as splat.vert's
+    # node_overlap_variance) to LOD_NODE_OVERLAP times its LOD variance.
+    blur_per_lod = np.where((coc > 0) & view.disc_kernel, LOD_NODE_OVERLAP, 1.0)
     acceptable[coarse] = ((px2_per_unit2 * blur_per_lod * h.lod_variance[coarse] <= allowed)
                           | (px2_per_unit2 * h.long_axis_variance[coarse]
                              <= view.lod_footprint_px ** 2)) & (

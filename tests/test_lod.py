@@ -71,10 +71,11 @@ def test_selection_rule_and_exact_cover(floor_scene, floor_hierarchy):
     allowed = bias * ((frame.kappa * coc) ** 2 + frame.prefilter_variance) * _color_allowance(
         h, frame)
     footprint2 = np.maximum((h.axis_u ** 2).sum(1), (h.axis_v ** 2).sum(1))
-    # The disc kernel (the floor scene's) widens a coarse node to LOD_NODE_OVERLAP times its
-    # LOD variance, and the rule counts that.
+    # The disc kernel (the floor scene's) widens a blurred coarse node to LOD_NODE_OVERLAP
+    # times its LOD variance, and the rule counts that.
     assert frame.disc_kernel
-    acceptable = ((frame.eta / z) ** 2 * LOD_NODE_OVERLAP * h.lod_variance <= allowed) | (
+    blur_per_lod = np.where(coc > 0, LOD_NODE_OVERLAP, 1.0)
+    acceptable = ((frame.eta / z) ** 2 * blur_per_lod * h.lod_variance <= allowed) | (
         (frame.eta / z) ** 2 * footprint2 <= frame.lod_footprint_px ** 2)
     # The rule holds for every selected node ...
     assert np.all(acceptable[chosen])
