@@ -189,7 +189,12 @@ OPAQUE_COVERAGE = 0.25
 #: 40.02 -> 41.04, default strong 38.05 -> 39.09, chessboard 33.48 -> 33.56, bunnies 42.22 ->
 #: 42.27 dB, the other scenes within 0.02 dB. With the areas, 0.35 instead of 0.5 gained
 #: 0.2-0.4 dB on the scans but lost 0.3-0.4 on the default scene; 0.75 and 1 lost 0.4-1.4 dB
-#: on the scans, the chessboard and default strong.
+#: on the scans, the chessboard and default strong. Each layer is tested against the open
+#: group's last layer, not the group's coverage-weighted mean: a blurred floor meeting a wall
+#: (tests/test_surfaces_whole.py), with LOD, had its nearer layers drag the mean forward so that
+#: the wall joined the floor on one row and not the next, a line of 0.074 extra step, now 0.021
+#: (48.85 dB, was 46.55); the scenes moved by -0.04 to +0.01 dB (default strong 39.39 -> 39.35,
+#: chessboard 36.20 -> 36.18, default 40.92 -> 40.93).
 LAYER_MERGE_RANGES = 0.5
 
 # --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -

@@ -1,7 +1,11 @@
 // Resolve pass (NumPy twin: dofsplat.reference.passes.resolve_pass). Per pixel, front to back:
 // normalise each layer (colour = sum rho c / sum rho), group consecutive layers of one surface
-// (mean depths closer than LAYER_MERGE_RANGES times their summed mean merge ranges), and
-// composite the groups over the background. Inside a group the layers' coverages are disjoint
+// (a layer joins the open group when its mean depth lies within LAYER_MERGE_RANGES times its and
+// the group's last layer's summed mean merge ranges), and composite the groups over the
+// background. The test is against the last layer, not the group's mean: a receding surface split
+// over many layers stays one group whatever their count, where the mean of its nearer layers
+// would lag behind its deepest one (a blurred floor meeting a wall, with LOD, joined the wall on
+// one row and not the next). Inside a group the layers' coverages are disjoint
 // areas of the pixel, taken front to back: a layer adds min(sum rho, what its group leaves
 // free), so the pieces of a receding or blurred surface split over layers add up to its
 // coverage (compositing them "over" each other would darken it), while a piece behind one that
@@ -28,11 +32,12 @@ vec3 composited = vec3(0.0);
 float transmittance = 1.0;
 
 // The open group: its area-weighted light (sum area c), area, area-weighted opacity, and the
-// float32 sums of its layers (for its mean depth and range).
+// float32 sums of its last layer that was not faint (for its mean depth and range; w = 0: no
+// group is open).
 vec3 group_light = vec3(0.0);
 float group_area = 0.0;
 float group_opacity = 0.0;
-vec4 group_dor = vec4(0.0);
+vec4 last_layer_dor = vec4(0.0);
 
 void add_to_group(vec4 color_weight, vec4 depth_opacity_range) {
     float weight = color_weight.a;
@@ -43,7 +48,6 @@ void add_to_group(vec4 color_weight, vec4 depth_opacity_range) {
     group_light += area * color;
     group_opacity += area * (depth_opacity_range.y / depth_opacity_range.w);
     group_area += area;
-    group_dor += depth_opacity_range;
 }
 
 void composite_group() {
@@ -55,7 +59,7 @@ void composite_group() {
     group_light = vec3(0.0);
     group_area = 0.0;
     group_opacity = 0.0;
-    group_dor = vec4(0.0);
+    last_layer_dor = vec4(0.0);
 }
 
 void main() {
@@ -65,17 +69,18 @@ void main() {
         vec4 cw = texelFetch(layer_color_weight[i], pixel, 0);
         vec4 dor = texelFetch(layer_depth_opacity_range[i], pixel, 0);
         if (dor.w <= 0.0) continue;
-        bool open = group_dor.w > 0.0;
+        bool open = last_layer_dor.w > 0.0;
         if (dor.w < EMPTY_COVERAGE) {
             add_to_group(cw, dor);
             if (!open) composite_group();
             continue;
         }
         bool same_surface = open
-            && dor.x / dor.w - group_dor.x / group_dor.w
-               <= LAYER_MERGE_RANGES * (dor.z / dor.w + group_dor.z / group_dor.w);
+            && dor.x / dor.w - last_layer_dor.x / last_layer_dor.w
+               <= LAYER_MERGE_RANGES * (dor.z / dor.w + last_layer_dor.z / last_layer_dor.w);
         if (!same_surface) composite_group();
         add_to_group(cw, dor);
+        last_layer_dor = dor;
     }
     composite_group();
     out_image = vec4(composited + transmittance * background, 1.0 - transmittance);

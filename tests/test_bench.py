@@ -141,7 +141,7 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
     for s in data["scenes"][-2:]:  # the strong-blur cases: a largest CoC of 10 % of the width
         assert s["max_coc_px"] >= 0.95 * 0.1 * 48
     labels = ["splat LOD 0.25", "splat LOD 1", "splat gaussian", "postfilter", "splat no LOD",
-              "accum 2", "accum 8"]
+              "gaussian no LOD", "accum 2", "accum 8"]
     for s in data["scenes"]:
         assert [p["label"] for p in s["points"]] == labels
         assert s["max_coc_px"] > 1  # every scene is blurred
@@ -155,8 +155,13 @@ def test_bench_trade_tiny_run_scores_every_setting(renderer, tmp_path, monkeypat
         assert by_label["accum 2"]["psnr_db"] < 100
         assert any(p["pareto"] for p in s["points"])
         assert s["fast"]["label"] == "splat LOD 0.25" and s["fast"]["psnr_db"]["accum_ms"] > 0
+        ratios = s["disc_over_gaussian"]
+        assert ratios["same_splats"] == pytest.approx(
+            by_label["splat no LOD"]["frame_ms"] / by_label["gaussian no LOD"]["frame_ms"])
+        assert by_label["splat no LOD"]["splats"] == by_label["gaussian no LOD"]["splats"]
     table = bench_trade.report(data)  # accum 8 is the reference itself: "identical"
     assert table.count("| identical |") == len(data["scenes"]) and "200.00" not in table
+    assert table.count("at the same splats (level 0)") == len(data["scenes"])
     _assert_png(tmp_path / "trade-test.png")
     for ax in bench_trade.trade_figure(data).axes:
         assert not _overlapping_x_labels(ax), ax.get_title()

@@ -165,3 +165,30 @@ def test_resolve_takes_one_surfaces_coverages_as_disjoint_areas():
     # the back layer's share, as the summed coverage passes the former threshold of 1.25
     shares = [resolve(0.8, back)[1] for back in np.linspace(0.3, 0.6, 31)]
     assert np.abs(np.diff(shares)).max() <= 0.011
+
+
+def test_resolve_chains_the_layers_of_one_surface():
+    """A layer joins the open surface by its depth against that surface's last layer, not the
+    surface's mean: a blurred floor in two layers (near one with a small range, far one with a
+    wide one) and the wall it meets just behind the far one are one surface, their coverages
+    disjoint areas that fill the pixel. The mean of the floor's layers lies too far in front for
+    the wall (its gap 1.67 against 1.58 half-ranges summed), which made it composite "over" on
+    some rows and join on others: a line across the blurred junction (tests/test_surfaces_whole).
+    A layer far behind the last one still starts a surface of its own."""
+    floor, wall, background = np.array([0.6, 0.5, 0.4]), np.array([0.7, 0.3, 0.2]), np.zeros(3)
+
+    def layer(coverage: float, color: np.ndarray, depth: float, merge_range: float):
+        cw = np.array([[[*(coverage * color), coverage]]])
+        dor = np.array([[[coverage * depth, coverage, coverage * merge_range, coverage]]])
+        return cw, dor
+
+    def resolve(*layers) -> np.ndarray:
+        return resolve_pass([c for c, _ in layers], [d for _, d in layers],
+                            SimpleNamespace(width=1, height=1), background, False)[0, 0]
+
+    near_floor, far_floor = layer(0.37, floor, 3.01, 1.80), layer(0.53, floor, 3.64, 3.19)
+    np.testing.assert_allclose(resolve(near_floor, far_floor, layer(0.10, wall, 5.05, 0.53)),
+                               [*(0.9 * floor + 0.1 * wall), 1.0])
+    # 3 units behind the far floor layer, beyond half their summed ranges (1.86): "over"
+    np.testing.assert_allclose(resolve(near_floor, far_floor, layer(0.10, wall, 6.7, 0.53)),
+                               [*(0.9 * floor + 0.1 * 0.1 * wall), 1 - 0.1 * 0.9])

@@ -154,13 +154,13 @@ def test_forced_layers_leave_one_surface_whole(renderer, models):
 
 def test_blurred_floor_and_wall_meet_without_a_line(renderer):
     """A checker floor meeting a wall at a right angle, both far behind the focus and strongly
-    blurred: across the junction the lens blends the two. At level 0 the layers show no line
-    there, and with LOD (the default) too the wall stays opaque: its coarse nodes overlap enough
-    to tile (LOD_NODE_OVERLAP; before, their coverage rippled and the black background showed
-    through in a grid of dots, alpha down to 0.958). One flaw remains with LOD, printed here and
-    left for issue 12: a line across the floor a few rows below the junction (the wall's layer
-    joins the floor's surface on one row and not the next: measured 0.074 of extra step against
-    0.018 at level 0)."""
+    blurred: across the junction the lens blends the two, and the layers show no line there,
+    at level 0 nor with LOD (the default). With LOD the wall stays opaque: its coarse nodes
+    overlap enough to tile (LOD_NODE_OVERLAP; before, their coverage rippled and the black
+    background showed through in a grid of dots, alpha down to 0.958). And the wall's layer
+    joins the floor's surface on every row: the resolve tests a layer against the group's last
+    layer (LAYER_MERGE_RANGES); against the group's mean it joined on one row and not the next,
+    a line a few rows below the junction, 0.074 of extra step."""
     scene = make_scene({
         "camera": {"position": [0, 0.6, 2.0], "look_at": [0, 0.3, -1.0], "fov_y": 45,
                    "width": 120, "height": 90},
@@ -185,6 +185,6 @@ def test_blurred_floor_and_wall_meet_without_a_line(renderer):
     for name, (db, step, alpha) in (("LOD", lod), ("level 0", level0)):
         print(f"blurred floor meeting a wall, {name}: {db:.2f} dB, largest extra row step "
               f"{step:.3f}, wall alpha from {alpha:.3f}")
-    assert level0[0] >= 48.0 and lod[0] >= 44.0  # measured 51.9 and 46.6 (43.5 before)
-    assert level0[1] <= 0.03  # no line at level 0 (measured 0.018)
+    assert level0[0] >= 48.0 and lod[0] >= 46.0  # measured 51.9 and 48.9 (46.6 with the mean)
+    assert level0[1] <= 0.03 and lod[1] <= 0.03  # no line (measured 0.018 and 0.021)
     assert level0[2] >= 0.99 and lod[2] >= 0.99  # the wall opaque (measured 0.9999 and 0.998)

@@ -92,6 +92,9 @@ class TradeBenchConfig:
                     "lod_bias": DEFAULT_LOD_BIAS, "kernel": "gaussian"})
         out.append({"label": "postfilter", "method": "postfilter", "lod": True})
         out.append({"label": "splat no LOD", "method": "splat", "lod": False})
+        # The kernels' costs at the same splats: level 0 draws one list for both.
+        out.append({"label": "gaussian no LOD", "method": "splat", "lod": False,
+                    "kernel": "gaussian"})
         out += [{"label": f"accum {n}", "method": "accum", "lod": False, "samples": n}
                 for n in self.accum_samples]
         return out
@@ -159,7 +162,16 @@ def measure_scene(renderer: Renderer, bench: BenchScene,
             "aperture_radius": lens.aperture_radius, "focus_distance": lens.focus_distance,
             "max_coc_px": max(p["max_coc_px"] for p in points),
             "reference_ms": reference_ms, "points": points,
-            "fast": fast_vs_accum(points, f"splat LOD {DEFAULT_LOD_BIAS:g}")}
+            "fast": fast_vs_accum(points, f"splat LOD {DEFAULT_LOD_BIAS:g}"),
+            "disc_over_gaussian": kernel_ratios(points)}
+
+
+def kernel_ratios(points: list[dict[str, Any]]) -> dict[str, float]:
+    """The disc kernel's frame time over the Gaussian kernel's: with LOD (each kernel's own
+    cut, the disc's finer under blur: LOD_NODE_OVERLAP) and at the same splats (level 0)."""
+    ms = {p["label"]: p["frame_ms"] for p in points}
+    return {"lod": ms[f"splat LOD {DEFAULT_LOD_BIAS:g}"] / ms["splat gaussian"],
+            "same_splats": ms["splat no LOD"] / ms["gaussian no LOD"]}
 
 
 def pareto(points: list[dict[str, Any]], metric: str = "psnr_db") -> list[bool]:
@@ -229,6 +241,9 @@ METHOD = {
             "largest N measured, so a lower bound; 'within': better than the smallest); "
             "accum_ms interpolated linearly in N; accum_over_fast = accum_ms / fast frame_ms",
     "pareto": "no other setting is at least as fast and as high in PSNR, and better in one",
+    "disc_over_gaussian": "frame_ms of the disc kernel over the Gaussian's: 'same_splats' at "
+                          "level 0 (splat no LOD / gaussian no LOD, one draw list), 'lod' with "
+                          "LOD at the default bias (each kernel's own cut)",
 }
 
 
@@ -292,6 +307,9 @@ def report(result: dict[str, Any]) -> str:
         fast = s["fast"]
         lines.append(f"{fast['label']}: {fast['frame_ms']:.1f} ms; "
                      + "; ".join(describe_match(fast, m) for m in METRICS))
+        ratio = s["disc_over_gaussian"]
+        lines.append(f"disc kernel / Gaussian frame: {ratio['same_splats']:.2f}x at the same "
+                     f"splats (level 0), {ratio['lod']:.2f}x with LOD (each kernel's cut)")
     lines.append("* timed by one frame, the warm-up (slower than the point's time budget)")
     lines.extend(f"note: {n}" for n in result["notes"])
     return "\n".join(lines)

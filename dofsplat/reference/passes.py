@@ -168,22 +168,23 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
 
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
                  view: View, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
-    """Normalise, group the layers of one surface, composite the groups front to back over the
-    background. Inside a group the layers' coverages are disjoint areas of the pixel, taken
-    front to back (a layer adds min(coverage, the area its group leaves free)); a group
-    composites with alpha = area * area-weighted opacity. Colour and coverage come from
-    ``color_weights``; presence, grouping and the mean depth, range and opacity from
-    ``depth_opacity_ranges`` alone (their own sum rho in channel 3), as in resolve.frag. A
-    layer's pixel below EMPTY_COVERAGE decides no grouping: it joins the open group, or is
-    composited alone where none is open. Returns (H, W, 4) RGBA in GL orientation; A is the
-    total coverage 1 - transmittance."""
+    """Normalise, group the layers of one surface (a layer joins the open group when its mean
+    depth is within LAYER_MERGE_RANGES of its and the group's last layer's summed merge ranges),
+    composite the groups front to back over the background. Inside a group the layers'
+    coverages are disjoint areas of the pixel, taken front to back (a layer adds min(coverage,
+    the area its group leaves free)); a group composites with alpha = area * area-weighted
+    opacity. Colour and coverage come from ``color_weights``; presence, grouping and the mean
+    depth, range and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel
+    3), as in resolve.frag. A layer's pixel below EMPTY_COVERAGE decides no grouping: it joins
+    the open group, or is composited alone where none is open. Returns (H, W, 4) RGBA in GL
+    orientation; A is the total coverage 1 - transmittance."""
     shape = (view.height, view.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
     group_light = np.zeros((*shape, 3))
     group_area = np.zeros(shape)
     group_opacity = np.zeros(shape)
-    group_dor = np.zeros((*shape, 4))
+    last_layer_dor = np.zeros((*shape, 4))  # the open group's last layer not faint; w = 0: none
 
     def add_to_group(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
         weight = cw[..., 3]
@@ -194,7 +195,6 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         group_light[...] += area[..., None] * color
         group_opacity[...] += area * opacity
         group_area[...] += area
-        group_dor[mask] += dor[mask]
 
     def composite_group(mask: np.ndarray) -> None:
         nonlocal composited, transmittance
@@ -203,20 +203,22 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         light = np.where(lit, transmittance * opacity, 0.0)[..., None] * group_light
         composited = composited + light
         transmittance = np.where(lit, transmittance * (1 - group_area * opacity), transmittance)
-        for buffer in (group_light, group_area, group_opacity, group_dor):
+        for buffer in (group_light, group_area, group_opacity, last_layer_dor):
             buffer[mask] = 0
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
-        open_group = group_dor[..., 3] > 0
+        open_group = last_layer_dor[..., 3] > 0
         faint = (dor[..., 3] > 0) & (dor[..., 3] < EMPTY_COVERAGE)
         present = dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
-        gw = np.where(open_group, group_dor[..., 3], 1.0)
-        gap = dor[..., 0] / w - group_dor[..., 0] / gw
-        same = open_group & (gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + group_dor[..., 2] / gw))
+        lw = np.where(open_group, last_layer_dor[..., 3], 1.0)
+        gap = dor[..., 0] / w - last_layer_dor[..., 0] / lw
+        same = open_group & (
+            gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + last_layer_dor[..., 2] / lw))
         composite_group(present & open_group & ~same)
         add_to_group(present | faint, cw, dor)
+        last_layer_dor[present] = dor[present]
         composite_group(faint & ~open_group)
-    composite_group(group_dor[..., 3] > 0)
+    composite_group(last_layer_dor[..., 3] > 0)
     rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
     return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)
