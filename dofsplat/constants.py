@@ -189,13 +189,21 @@ OPAQUE_COVERAGE = 0.25
 #: 40.02 -> 41.04, default strong 38.05 -> 39.09, chessboard 33.48 -> 33.56, bunnies 42.22 ->
 #: 42.27 dB, the other scenes within 0.02 dB. With the areas, 0.35 instead of 0.5 gained
 #: 0.2-0.4 dB on the scans but lost 0.3-0.4 on the default scene; 0.75 and 1 lost 0.4-1.4 dB
-#: on the scans, the chessboard and default strong. Each layer is tested against the open
-#: group's last layer, not the group's coverage-weighted mean: a blurred floor meeting a wall
-#: (tests/test_surfaces_whole.py), with LOD, had its nearer layers drag the mean forward so that
-#: the wall joined the floor on one row and not the next, a line of 0.074 extra step, now 0.021
-#: (48.85 dB, was 46.55); the scenes moved by -0.04 to +0.01 dB (default strong 39.39 -> 39.35,
-#: chessboard 36.20 -> 36.18, default 40.92 -> 40.93).
+#: on the scans, the chessboard and default strong. Each layer is tested against its surface's
+#: link layer (LAYER_LINK_COVERAGE), not the surface's coverage-weighted mean: a blurred floor
+#: meeting a wall (tests/test_surfaces_whole.py), with LOD, had its nearer layers drag the mean
+#: forward so that the wall joined the floor on one row and not the next, a line of 0.074 extra
+#: step, now 0.021 (48.85 dB, was 46.55); the scenes moved by -0.02 to +0.01 dB (chessboard
+#: 36.20 -> 36.18, default 40.92 -> 40.93, default strong 39.39 -> 39.40).
 LAYER_MERGE_RANGES = 0.5
+#: A layer that joins a surface becomes the surface's link, the layer the next one is tested
+#: against, when its coverage is at least this share of the link's: the surface grows layer by
+#: layer (a receding floor split over many layers stays one surface whatever their count), but
+#: a faint piece between two surfaces cannot bridge them. With every joining layer a link, a
+#: scan's stray fringe (coverage 0.02, between its face at 0.5 and a surface behind) chained
+#: the two: igea at level 0 lost 0.5 dB (48.84 -> 48.31, the trade benchmark's view); with 0.25
+#: 48.80 (0.5: 48.77, and the scenes within 0.01 dB of 0.25).
+LAYER_LINK_COVERAGE = 0.25
 
 # --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -
 #: A blurred view of surfels weights each splat that its pinhole view hides behind a nearer surface
@@ -433,6 +441,7 @@ GLSL_DEFINES: dict[str, float | int] = {
     "MASK_TILES_PER_QUAD": MASK_TILES_PER_QUAD,
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
+    "LAYER_LINK_COVERAGE": LAYER_LINK_COVERAGE,
     "MAX_LIGHTS": MAX_LIGHTS,
     "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
     "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,

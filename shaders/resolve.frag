@@ -1,11 +1,12 @@
 // Resolve pass (NumPy twin: dofsplat.reference.passes.resolve_pass). Per pixel, front to back:
 // normalise each layer (colour = sum rho c / sum rho), group consecutive layers of one surface
 // (a layer joins the open group when its mean depth lies within LAYER_MERGE_RANGES times its and
-// the group's last layer's summed mean merge ranges), and composite the groups over the
-// background. The test is against the last layer, not the group's mean: a receding surface split
-// over many layers stays one group whatever their count, where the mean of its nearer layers
-// would lag behind its deepest one (a blurred floor meeting a wall, with LOD, joined the wall on
-// one row and not the next). Inside a group the layers' coverages are disjoint
+// the group's link layer's summed mean merge ranges), and composite the groups over the
+// background. The link is the group's last layer of at least LAYER_LINK_COVERAGE times the
+// previous link's coverage: a receding surface split over many layers stays one group whatever
+// their count, where the mean of its nearer layers would lag behind its deepest one (a blurred
+// floor meeting a wall, with LOD, joined the wall on one row and not the next), while a faint
+// piece between two surfaces does not link them. Inside a group the layers' coverages are disjoint
 // areas of the pixel, taken front to back: a layer adds min(sum rho, what its group leaves
 // free), so the pieces of a receding or blurred surface split over layers add up to its
 // coverage (compositing them "over" each other would darken it), while a piece behind one that
@@ -32,12 +33,11 @@ vec3 composited = vec3(0.0);
 float transmittance = 1.0;
 
 // The open group: its area-weighted light (sum area c), area, area-weighted opacity, and the
-// float32 sums of its last layer that was not faint (for its mean depth and range; w = 0: no
-// group is open).
+// float32 sums of its link layer (for its mean depth and range; w = 0: no group is open).
 vec3 group_light = vec3(0.0);
 float group_area = 0.0;
 float group_opacity = 0.0;
-vec4 last_layer_dor = vec4(0.0);
+vec4 link_dor = vec4(0.0);
 
 void add_to_group(vec4 color_weight, vec4 depth_opacity_range) {
     float weight = color_weight.a;
@@ -59,7 +59,7 @@ void composite_group() {
     group_light = vec3(0.0);
     group_area = 0.0;
     group_opacity = 0.0;
-    last_layer_dor = vec4(0.0);
+    link_dor = vec4(0.0);
 }
 
 void main() {
@@ -69,18 +69,18 @@ void main() {
         vec4 cw = texelFetch(layer_color_weight[i], pixel, 0);
         vec4 dor = texelFetch(layer_depth_opacity_range[i], pixel, 0);
         if (dor.w <= 0.0) continue;
-        bool open = last_layer_dor.w > 0.0;
+        bool open = link_dor.w > 0.0;
         if (dor.w < EMPTY_COVERAGE) {
             add_to_group(cw, dor);
             if (!open) composite_group();
             continue;
         }
         bool same_surface = open
-            && dor.x / dor.w - last_layer_dor.x / last_layer_dor.w
-               <= LAYER_MERGE_RANGES * (dor.z / dor.w + last_layer_dor.z / last_layer_dor.w);
+            && dor.x / dor.w - link_dor.x / link_dor.w
+               <= LAYER_MERGE_RANGES * (dor.z / dor.w + link_dor.z / link_dor.w);
         if (!same_surface) composite_group();
         add_to_group(cw, dor);
-        last_layer_dor = dor;
+        if (!same_surface || dor.w >= LAYER_LINK_COVERAGE * link_dor.w) link_dor = dor;
     }
     composite_group();
     out_image = vec4(composited + transmittance * background, 1.0 - transmittance);

@@ -168,13 +168,15 @@ def test_resolve_takes_one_surfaces_coverages_as_disjoint_areas():
 
 
 def test_resolve_chains_the_layers_of_one_surface():
-    """A layer joins the open surface by its depth against that surface's last layer, not the
-    surface's mean: a blurred floor in two layers (near one with a small range, far one with a
-    wide one) and the wall it meets just behind the far one are one surface, their coverages
-    disjoint areas that fill the pixel. The mean of the floor's layers lies too far in front for
-    the wall (its gap 1.67 against 1.58 half-ranges summed), which made it composite "over" on
-    some rows and join on others: a line across the blurred junction (tests/test_surfaces_whole).
-    A layer far behind the last one still starts a surface of its own."""
+    """A layer joins the open surface by its depth against that surface's link layer (the last
+    that joined with LAYER_LINK_COVERAGE of the link's coverage or more), not the surface's
+    mean: a blurred floor in two layers (near one with a small range, far one with a wide one)
+    and the wall it meets just behind the far one are one surface, their coverages disjoint
+    areas that fill the pixel. The mean of the floor's layers lies too far in front for the wall
+    (its gap 1.67 against 1.58 half-ranges summed), which made it composite "over" on some rows
+    and join on others: a line across the blurred junction (tests/test_surfaces_whole). A layer
+    far behind the link still starts a surface of its own, and a faint layer between two
+    surfaces does not link them."""
     floor, wall, background = np.array([0.6, 0.5, 0.4]), np.array([0.7, 0.3, 0.2]), np.zeros(3)
 
     def layer(coverage: float, color: np.ndarray, depth: float, merge_range: float):
@@ -192,3 +194,13 @@ def test_resolve_chains_the_layers_of_one_surface():
     # 3 units behind the far floor layer, beyond half their summed ranges (1.86): "over"
     np.testing.assert_allclose(resolve(near_floor, far_floor, layer(0.10, wall, 6.7, 0.53)),
                                [*(0.9 * floor + 0.1 * 0.1 * wall), 1 - 0.1 * 0.9])
+    # igea's case: a face (0.5), a stray fringe within its range (0.02, far less than 0.25 of
+    # the face's coverage), and behind both a surface within the fringe's range, not the face's
+    face, behind = np.array([0.29, 0.27, 0.25]), np.array([0.2, 0.19, 0.17])
+    out = resolve(layer(0.5, face, 0.131, 0.022), layer(0.02, face, 0.147, 0.022),
+                  layer(0.4, behind, 0.157, 0.010))
+    np.testing.assert_allclose(out, [*(0.52 * face + 0.48 * 0.4 * behind), 1 - 0.48 * 0.6])
+    # the same middle layer with a quarter of the face's coverage links them
+    out = resolve(layer(0.5, face, 0.131, 0.022), layer(0.125, face, 0.147, 0.022),
+                  layer(0.4, behind, 0.157, 0.010))
+    np.testing.assert_allclose(out, [*(0.625 * face + 0.375 * behind), 1.0])

@@ -158,9 +158,9 @@ def test_blurred_floor_and_wall_meet_without_a_line(renderer):
     at level 0 nor with LOD (the default). With LOD the wall stays opaque: its coarse nodes
     overlap enough to tile (LOD_NODE_OVERLAP; before, their coverage rippled and the black
     background showed through in a grid of dots, alpha down to 0.958). And the wall's layer
-    joins the floor's surface on every row: the resolve tests a layer against the group's last
-    layer (LAYER_MERGE_RANGES); against the group's mean it joined on one row and not the next,
-    a line a few rows below the junction, 0.074 of extra step."""
+    joins the floor's surface on every row: the resolve tests a layer against its surface's link
+    layer (LAYER_LINK_COVERAGE); against the surface's mean it joined on one row and not the
+    next, a line a few rows below the junction, 0.074 of extra step."""
     scene = make_scene({
         "camera": {"position": [0, 0.6, 2.0], "look_at": [0, 0.3, -1.0], "fov_y": 45,
                    "width": 120, "height": 90},

@@ -14,6 +14,7 @@ from dofsplat.constants import (
     KERNEL_CUTOFF_SIGMA,
     LARGEST_BOUND,
     LAYER_BOUND_SIGMA,
+    LAYER_LINK_COVERAGE,
     LAYER_MERGE_RANGES,
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
@@ -169,8 +170,9 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
                  view: View, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
     """Normalise, group the layers of one surface (a layer joins the open group when its mean
-    depth is within LAYER_MERGE_RANGES of its and the group's last layer's summed merge ranges),
-    composite the groups front to back over the background. Inside a group the layers'
+    depth is within LAYER_MERGE_RANGES of its and the group's link layer's summed merge ranges;
+    a joining layer becomes the link where its coverage is LAYER_LINK_COVERAGE of the link's or
+    more), composite the groups front to back over the background. Inside a group the layers'
     coverages are disjoint areas of the pixel, taken front to back (a layer adds min(coverage,
     the area its group leaves free)); a group composites with alpha = area * area-weighted
     opacity. Colour and coverage come from ``color_weights``; presence, grouping and the mean
@@ -184,7 +186,7 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
     group_light = np.zeros((*shape, 3))
     group_area = np.zeros(shape)
     group_opacity = np.zeros(shape)
-    last_layer_dor = np.zeros((*shape, 4))  # the open group's last layer not faint; w = 0: none
+    link_dor = np.zeros((*shape, 4))  # the open group's link layer; w = 0: no group open
 
     def add_to_group(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
         weight = cw[..., 3]
@@ -203,22 +205,23 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         light = np.where(lit, transmittance * opacity, 0.0)[..., None] * group_light
         composited = composited + light
         transmittance = np.where(lit, transmittance * (1 - group_area * opacity), transmittance)
-        for buffer in (group_light, group_area, group_opacity, last_layer_dor):
+        for buffer in (group_light, group_area, group_opacity, link_dor):
             buffer[mask] = 0
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
-        open_group = last_layer_dor[..., 3] > 0
+        open_group = link_dor[..., 3] > 0
         faint = (dor[..., 3] > 0) & (dor[..., 3] < EMPTY_COVERAGE)
         present = dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
-        lw = np.where(open_group, last_layer_dor[..., 3], 1.0)
-        gap = dor[..., 0] / w - last_layer_dor[..., 0] / lw
+        lw = np.where(open_group, link_dor[..., 3], 1.0)
+        gap = dor[..., 0] / w - link_dor[..., 0] / lw
         same = open_group & (
-            gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + last_layer_dor[..., 2] / lw))
+            gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + link_dor[..., 2] / lw))
         composite_group(present & open_group & ~same)
         add_to_group(present | faint, cw, dor)
-        last_layer_dor[present] = dor[present]
+        link = present & (~same | (dor[..., 3] >= LAYER_LINK_COVERAGE * link_dor[..., 3]))
+        link_dor[link] = dor[link]
         composite_group(faint & ~open_group)
-    composite_group(last_layer_dor[..., 3] > 0)
+    composite_group(link_dor[..., 3] > 0)
     rgb = composited + transmittance[..., None] * np.asarray(background, np.float64)
     return np.concatenate([rgb, (1 - transmittance)[..., None]], axis=2)
