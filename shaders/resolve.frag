@@ -6,9 +6,9 @@
 // previous link's coverage: a receding surface split over many layers stays one group whatever
 // their count, where the mean of its nearer layers would lag behind its deepest one (a blurred
 // floor meeting a wall, with LOD, joined the wall on one row and not the next), while a faint
-// piece between two surfaces does not link them. Inside a group the layers' coverages are disjoint
-// areas of the pixel, taken front to back: a layer adds min(sum rho, what its group leaves
-// free), so the pieces of a receding or blurred surface split over layers add up to its
+// piece between two surfaces does not link them. Inside a group the layers' coverages are
+// disjoint areas of the pixel, taken front to back: a layer adds min(sum rho, what its group
+// leaves free), so the pieces of a receding or blurred surface split over layers add up to its
 // coverage (compositing them "over" each other would darken it), while a piece behind one that
 // already covers the pixel adds nothing (occlusion), and between the two the share goes over
 // smoothly: no coverage threshold decides, so no line shows where one was crossed. A group
