@@ -141,21 +141,31 @@ def test_layers_only_as_needed(renderer):
     assert renderer.stats["layers"] == 1
 
 
+def _pixel_layer(coverage: float, color: np.ndarray, depth: float,
+                 merge_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """One layer's (sum rho c, sum rho) and (sum rho z, sum rho opacity, sum rho merge range,
+    sum rho) sums at a single opaque pixel."""
+    cw = np.array([[[*(coverage * color), coverage]]])
+    dor = np.array([[[coverage * depth, coverage, coverage * merge_range, coverage]]])
+    return cw, dor
+
+
+def _resolve_pixel(*layers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """resolve_pass of ``_pixel_layer`` layers, front to back, over black: the pixel's RGBA."""
+    return resolve_pass([c for c, _ in layers], [d for _, d in layers],
+                        SimpleNamespace(width=1, height=1), np.zeros(3), False)[0, 0]
+
+
 def test_resolve_takes_one_surfaces_coverages_as_disjoint_areas():
     """The resolve's grouping (twin of resolve.frag; test_twin holds the GPU to it): inside one
     surface a layer adds min(its coverage, the area left free), so the share of the layer behind
     changes smoothly with the coverages, where the former rule (merge the sums up to a summed
     coverage of 1.25, else "over") jumped; layers far apart in depth composite "over"."""
-    red, green, background = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.zeros(3)
+    red, green = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
 
     def resolve(front: float, back: float, back_depth: float = 1.0) -> np.ndarray:
-        def layer(coverage: float, color: np.ndarray, depth: float):
-            cw = np.array([[[*(coverage * color), coverage]]])
-            dor = np.array([[[coverage * depth, coverage, coverage * 0.1, coverage]]])
-            return cw, dor
-        layers = [layer(front, red, 1.0), layer(back, green, back_depth)]
-        return resolve_pass([c for c, _ in layers], [d for _, d in layers],
-                            SimpleNamespace(width=1, height=1), background, False)[0, 0]
+        return _resolve_pixel(_pixel_layer(front, red, 1.0, 0.1),
+                              _pixel_layer(back, green, back_depth, 0.1))
 
     np.testing.assert_allclose(resolve(0.6, 0.4), [0.6, 0.4, 0, 1])  # pieces of one surface
     np.testing.assert_allclose(resolve(1.0, 1.0), [1.0, 0, 0, 1])  # the front covers: occlusion
@@ -177,17 +187,8 @@ def test_resolve_chains_the_layers_of_one_surface():
     and join on others: a line across the blurred junction (tests/test_surfaces_whole). A layer
     far behind the link still starts a surface of its own, and a faint layer between two
     surfaces does not link them."""
-    floor, wall, background = np.array([0.6, 0.5, 0.4]), np.array([0.7, 0.3, 0.2]), np.zeros(3)
-
-    def layer(coverage: float, color: np.ndarray, depth: float, merge_range: float):
-        cw = np.array([[[*(coverage * color), coverage]]])
-        dor = np.array([[[coverage * depth, coverage, coverage * merge_range, coverage]]])
-        return cw, dor
-
-    def resolve(*layers) -> np.ndarray:
-        return resolve_pass([c for c, _ in layers], [d for _, d in layers],
-                            SimpleNamespace(width=1, height=1), background, False)[0, 0]
-
+    floor, wall = np.array([0.6, 0.5, 0.4]), np.array([0.7, 0.3, 0.2])
+    layer, resolve = _pixel_layer, _resolve_pixel
     near_floor, far_floor = layer(0.37, floor, 3.01, 1.80), layer(0.53, floor, 3.64, 3.19)
     np.testing.assert_allclose(resolve(near_floor, far_floor, layer(0.10, wall, 5.05, 0.53)),
                                [*(0.9 * floor + 0.1 * wall), 1.0])
