@@ -204,6 +204,21 @@ LAYER_MERGE_RANGES = 0.5
 #: the two: igea at level 0 lost 0.5 dB (48.84 -> 48.31, the trade benchmark's view); with 0.25
 #: 48.80 (0.5: 48.77, and the scenes within 0.01 dB of 0.25).
 LAYER_LINK_COVERAGE = 0.25
+#: A layer that fails the same-surface test starts a surface of its own, but where it is much
+#: more blurred than the link it was tested against (its mean merge range at least
+#: MERGE_FADE_RANGE_RATIO_FROM times the link's, in full from MERGE_FADE_RANGE_RATIO_FULL) the
+#: switch from a joining layer's area (min(coverage, the free area)) to "over" fades over the
+#: next LAYER_MERGE_FADE times the limit (resolve.frag's free_share): a hard switch drew a
+#: stair-stepped edge where the default scene's blurred blue sphere's fringe meets the floor's
+#: far edge behind it (its patch 4.3 levels of 255 RMS from accum 128 at 400x300, 2.9 with the
+#: fade). Against accum at 200x150 (as LAYER_MERGE_RANGES): default 40.93 -> 41.01, default
+#: strong 39.40 -> 39.43, bunnies 43.85 -> 43.82, the other scenes within 0.01 dB. A fade of
+#: 0.25 left the steps (3.6 levels), 1 took default strong to 38.99 dB; without the range
+#: condition, the fade of 0.25 cost igea and the bunnies 0.2 dB (their fringes over surfaces of
+#: about their own blur want "over").
+LAYER_MERGE_FADE = 0.5
+MERGE_FADE_RANGE_RATIO_FROM = 1.5
+MERGE_FADE_RANGE_RATIO_FULL = 3.0
 
 # --- Lens visibility of hidden surfaces (render.lens_visibility; shaders/lens_visibility.glsl) -
 #: A blurred view of surfels weights each splat that its pinhole view hides behind a nearer surface
@@ -442,6 +457,9 @@ GLSL_DEFINES: dict[str, float | int] = {
     "OPAQUE_COVERAGE": OPAQUE_COVERAGE,
     "LAYER_MERGE_RANGES": LAYER_MERGE_RANGES,
     "LAYER_LINK_COVERAGE": LAYER_LINK_COVERAGE,
+    "LAYER_MERGE_FADE": LAYER_MERGE_FADE,
+    "MERGE_FADE_RANGE_RATIO_FROM": MERGE_FADE_RANGE_RATIO_FROM,
+    "MERGE_FADE_RANGE_RATIO_FULL": MERGE_FADE_RANGE_RATIO_FULL,
     "MAX_LIGHTS": MAX_LIGHTS,
     "HIDDEN_DEPTH_FRACTION": HIDDEN_DEPTH_FRACTION,
     "LENS_VISIBILITY_TAPS": LENS_VISIBILITY_TAPS,

@@ -13,6 +13,14 @@
 // already covers the pixel adds nothing (occlusion), and between the two the share goes over
 // smoothly: no coverage threshold decides, so no line shows where one was crossed. A group
 // composites with alpha = its area * its area-weighted opacity.
+// The same-surface test is a threshold. Where the layer behind is much more blurred than the
+// link it is tested against (its merge range MERGE_FADE_RANGE_RATIO_FROM .. _FULL times the
+// link's), its surface does not switch from "taking the free area" to "over" where its gap
+// crosses the limit: the switch fades over the next LAYER_MERGE_FADE times the limit
+// (group_free_share), so no stair-stepped edge shows where the gap crosses it, as it did where a
+// blurred sphere's fringe meets the floor's far edge behind it. A share s composites the group
+// with alpha mix(its alpha, min(its alpha / transmittance, 1), s): at s = 1 the area a joining
+// layer would have taken (opaque layers).
 // A layer too faint to place (sum rho below EMPTY_COVERAGE: a few far kernel tails, such as a
 // small bright point's bokeh) decides no grouping: its light joins the group open in front of
 // it, or is composited alone.
@@ -38,6 +46,7 @@ vec3 group_light = vec3(0.0);
 float group_area = 0.0;
 float group_opacity = 0.0;
 vec4 link_dor = vec4(0.0);
+float group_free_share = 0.0;
 
 void add_to_group(vec4 color_weight, vec4 depth_opacity_range) {
     float weight = color_weight.a;
@@ -52,14 +61,27 @@ void add_to_group(vec4 color_weight, vec4 depth_opacity_range) {
 
 void composite_group() {
     if (group_area > 0.0) {
-        float opacity = group_opacity / group_area;
-        composited += transmittance * opacity * group_light;
-        transmittance *= 1.0 - group_area * opacity;
+        float alpha = group_opacity;  // its area times its area-weighted opacity
+        float free_alpha = transmittance > 0.0 ? min(alpha / transmittance, 1.0) : 1.0;
+        alpha = mix(alpha, free_alpha, group_free_share);
+        composited += transmittance * (alpha / group_area) * group_light;
+        transmittance *= 1.0 - alpha;
     }
     group_light = vec3(0.0);
     group_area = 0.0;
     group_opacity = 0.0;
     link_dor = vec4(0.0);
+    group_free_share = 0.0;
+}
+
+// How much of the area a joining layer would take a layer that fails the same-surface test at
+// ``limits`` times its limit (> 1) starts its surface with, tested against ``link``.
+float free_share(float limits, vec4 dor, vec4 link) {
+    float link_range = link.z / link.w;
+    float range_ratio = link_range > 0.0 ? (dor.z / dor.w) / link_range
+                                         : MERGE_FADE_RANGE_RATIO_FULL;
+    return (1.0 - smoothstep(1.0, 1.0 + LAYER_MERGE_FADE, limits))
+        * smoothstep(MERGE_FADE_RANGE_RATIO_FROM, MERGE_FADE_RANGE_RATIO_FULL, range_ratio);
 }
 
 void main() {
@@ -75,10 +97,19 @@ void main() {
             if (!open) composite_group();
             continue;
         }
-        bool same_surface = open
-            && dor.x / dor.w - link_dor.x / link_dor.w
-               <= LAYER_MERGE_RANGES * (dor.z / dor.w + link_dor.z / link_dor.w);
-        if (!same_surface) composite_group();
+        bool same_surface = false;
+        float share = 0.0;
+        if (open) {
+            // the gap in mean depth, in same-surface limits
+            float limits = (dor.x / dor.w - link_dor.x / link_dor.w)
+                / (LAYER_MERGE_RANGES * (dor.z / dor.w + link_dor.z / link_dor.w));
+            same_surface = limits <= 1.0;
+            share = free_share(limits, dor, link_dor);
+        }
+        if (!same_surface) {
+            composite_group();
+            group_free_share = share;
+        }
         add_to_group(cw, dor);
         if (!same_surface || dor.w >= LAYER_LINK_COVERAGE * link_dor.w) link_dor = dor;
     }

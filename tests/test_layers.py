@@ -13,7 +13,12 @@ import pytest
 from conftest import make_scene, psnr
 from truth import accum_truth
 
-from dofsplat.constants import OPAQUE_BLURRED_LAYERS, PINHOLE_LAYERS
+from dofsplat.constants import (
+    LAYER_MERGE_FADE,
+    LAYER_MERGE_RANGES,
+    OPAQUE_BLURRED_LAYERS,
+    PINHOLE_LAYERS,
+)
 from dofsplat.reference import resolve_pass
 
 W, H = 120, 90
@@ -205,3 +210,27 @@ def test_resolve_chains_the_layers_of_one_surface():
     out = resolve(layer(0.5, face, 0.131, 0.022), layer(0.125, face, 0.147, 0.022),
                   layer(0.4, behind, 0.157, 0.010))
     np.testing.assert_allclose(out, [*(0.625 * face + 0.375 * behind), 1.0])
+
+
+def test_resolve_fades_the_switch_to_over_behind_a_less_blurred_surface():
+    """A layer that fails the same-surface test by a little and is much more blurred than its
+    link (a blurred floor's far edge behind a sphere's fringe) starts its surface with the free
+    area a joining layer would take, fading to "over" over LAYER_MERGE_FADE limits, so that its
+    share changes smoothly where its gap crosses the limit; behind a surface of its own blur the
+    switch stays at the limit (scans' fringes over what lies behind them want "over")."""
+    red, green = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+
+    def green_share(gap: float, back_range: float) -> float:
+        return _resolve_pixel(_pixel_layer(0.6, red, 1.0, 0.1),
+                              _pixel_layer(0.5, green, 1.0 + gap, back_range))[1]
+
+    blurred_limit = LAYER_MERGE_RANGES * (0.1 + 1.0)  # the back's range 10x the front's
+    assert green_share(blurred_limit * 0.999, 1.0) == pytest.approx(0.4)  # joins: the free area
+    assert green_share(blurred_limit * 1.001, 1.0) == pytest.approx(0.4, abs=1e-4)
+    assert green_share(blurred_limit * (1.0 + LAYER_MERGE_FADE) * 1.001, 1.0) == pytest.approx(
+        0.4 * 0.5)  # "over"
+    shares = [green_share(g, 1.0) for g in np.linspace(0.9, 1.6, 71) * blurred_limit]
+    assert np.abs(np.diff(shares)).max() <= 0.02
+    assert np.all(np.diff(shares) <= 1e-12)  # a farther gap never shows more of it
+    sharp_limit = LAYER_MERGE_RANGES * (0.1 + 0.1)  # the same blur: the switch at the limit
+    assert green_share(sharp_limit * 1.001, 0.1) == pytest.approx(0.4 * 0.5)

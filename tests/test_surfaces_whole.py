@@ -133,6 +133,14 @@ def test_blurred_sphere_meets_the_floor_without_a_line(renderer):
     # Measured against accum 512: 33.7 dB and 0.063 (the threshold rule: 31.2 dB and 0.111).
     assert db >= 32.5
     assert step <= 0.085
+    # Where the blurred blue sphere's fringe meets the floor's far edge behind it, the floor's
+    # layer failed the same-surface test on one row and passed it on the next: a stair-stepped
+    # edge, extra row step 0.079 against this accum 128, now 0.031 with the switch to "over"
+    # faded (LAYER_MERGE_FADE).
+    fringe = (slice(44, 60), slice(36, 56))
+    fringe_step = extra_row_step(fast[fringe], truth[fringe])
+    print(f"blue sphere's fringe over the floor's far edge: largest extra step {fringe_step:.3f}")
+    assert fringe_step <= 0.045
 
 
 @pytest.mark.parametrize("models", [None, ["floor"], ["near sphere"]])

@@ -15,7 +15,10 @@ from dofsplat.constants import (
     LARGEST_BOUND,
     LAYER_BOUND_SIGMA,
     LAYER_LINK_COVERAGE,
+    LAYER_MERGE_FADE,
     LAYER_MERGE_RANGES,
+    MERGE_FADE_RANGE_RATIO_FROM,
+    MERGE_FADE_RANGE_RATIO_FULL,
     OPAQUE_COVERAGE,
     SIGMA_PER_RADIUS,
 )
@@ -167,6 +170,25 @@ def accumulation_pass(frags: Fragments, screen: ScreenSplats, view: View,
     return color_weight.reshape(shape), depth_opacity_range.reshape(shape)
 
 
+def free_share(limits: np.ndarray, merge_range: np.ndarray,
+               link_merge_range: np.ndarray) -> np.ndarray:
+    """Of the free area, how much a layer whose gap to its link is ``limits`` (> 1) times the
+    same-surface limit takes as a joining layer would, as resolve.frag's free_share(): where
+    its mean merge range is MERGE_FADE_RANGE_RATIO_FROM .. _FULL times the link's, the switch to
+    "over" fades out over LAYER_MERGE_FADE limits."""
+    range_ratio = np.where(link_merge_range > 0,
+                           merge_range / np.where(link_merge_range > 0, link_merge_range, 1.0),
+                           MERGE_FADE_RANGE_RATIO_FULL)
+    return ((1.0 - _smoothstep(1.0, 1.0 + LAYER_MERGE_FADE, limits))
+            * _smoothstep(MERGE_FADE_RANGE_RATIO_FROM, MERGE_FADE_RANGE_RATIO_FULL, range_ratio))
+
+
+def _smoothstep(edge0: float, edge1: float, x: np.ndarray) -> np.ndarray:
+    """GLSL's smoothstep."""
+    t = np.clip((x - edge0) / (edge1 - edge0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
 def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.ndarray],
                  view: View, background: np.ndarray, single_layer_resolve: bool) -> np.ndarray:
     """Normalise, group the layers of one surface (a layer joins the open group when its mean
@@ -179,7 +201,9 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
     depth, range and opacity from ``depth_opacity_ranges`` alone (their own sum rho in channel
     3), as in resolve.frag. A layer's pixel below EMPTY_COVERAGE decides no grouping: it joins
     the open group, or is composited alone where none is open. Returns (H, W, 4) RGBA in GL
-    orientation; A is the total coverage 1 - transmittance."""
+    orientation; A is the total coverage 1 - transmittance. A layer that fails the test by
+    little, much more blurred than its link, starts its group with a share of the free area
+    (``free_share``), as resolve.frag."""
     shape = (view.height, view.width)
     composited = np.zeros((*shape, 3))
     transmittance = np.ones(shape)
@@ -187,6 +211,7 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
     group_area = np.zeros(shape)
     group_opacity = np.zeros(shape)
     link_dor = np.zeros((*shape, 4))  # the open group's link layer; w = 0: no group open
+    group_free_share = np.zeros(shape)  # of the free area, the open group's alpha (free_share)
 
     def add_to_group(mask: np.ndarray, cw: np.ndarray, dor: np.ndarray) -> None:
         weight = cw[..., 3]
@@ -201,11 +226,14 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
     def composite_group(mask: np.ndarray) -> None:
         nonlocal composited, transmittance
         lit = mask & (group_area > 0)
-        opacity = group_opacity / np.where(lit, group_area, 1.0)
-        light = np.where(lit, transmittance * opacity, 0.0)[..., None] * group_light
-        composited = composited + light
-        transmittance = np.where(lit, transmittance * (1 - group_area * opacity), transmittance)
-        for buffer in (group_light, group_area, group_opacity, link_dor):
+        alpha = group_opacity  # its area times its area-weighted opacity
+        free_alpha = np.minimum(alpha / np.where(transmittance > 0, transmittance, 1.0), 1.0)
+        free_alpha = np.where(transmittance > 0, free_alpha, 1.0)
+        alpha = alpha + group_free_share * (free_alpha - alpha)
+        per_light = transmittance * alpha / np.where(lit, group_area, 1.0)
+        composited = composited + np.where(lit, per_light, 0.0)[..., None] * group_light
+        transmittance = np.where(lit, transmittance * (1 - alpha), transmittance)
+        for buffer in (group_light, group_area, group_opacity, link_dor, group_free_share):
             buffer[mask] = 0
 
     for cw, dor in zip(color_weights, depth_opacity_ranges, strict=True):
@@ -214,10 +242,16 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         present = dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
         lw = np.where(open_group, link_dor[..., 3], 1.0)
+        # the gap in mean depth, in same-surface limits
         gap = dor[..., 0] / w - link_dor[..., 0] / lw
-        same = open_group & (
-            gap <= LAYER_MERGE_RANGES * (dor[..., 2] / w + link_dor[..., 2] / lw))
-        composite_group(present & open_group & ~same)
+        limit = LAYER_MERGE_RANGES * (dor[..., 2] / w + link_dor[..., 2] / lw)
+        limits = np.where(limit > 0, gap / np.where(limit > 0, limit, 1.0),
+                          np.where(gap > 0, np.inf, 0.0))
+        same = open_group & (limits <= 1.0)
+        starts = present & open_group & ~same
+        share = free_share(limits, dor[..., 2] / w, link_dor[..., 2] / lw)
+        composite_group(starts)
+        group_free_share[starts] = share[starts]
         add_to_group(present | faint, cw, dor)
         link = present & (~same | (dor[..., 3] >= LAYER_LINK_COVERAGE * link_dor[..., 3]))
         link_dor[link] = dor[link]
