@@ -100,11 +100,12 @@ void main() {
         bool same_surface = false;
         float share = 0.0;
         if (open) {
-            // the gap in mean depth, in same-surface limits
-            float limits = (dor.x / dor.w - link_dor.x / link_dor.w)
-                / (LAYER_MERGE_RANGES * (dor.z / dor.w + link_dor.z / link_dor.w));
-            same_surface = limits <= 1.0;
-            share = free_share(limits, dor, link_dor);
+            float gap = dor.x / dor.w - link_dor.x / link_dor.w;
+            float limit = LAYER_MERGE_RANGES * (dor.z / dor.w + link_dor.z / link_dor.w);
+            same_surface = gap <= limit;
+            // the gap in limits: past the fade where the limit is 0
+            float limits = limit > 0.0 ? gap / limit : 1.0 + LAYER_MERGE_FADE;
+            if (!same_surface) share = free_share(limits, dor, link_dor);
         }
         if (!same_surface) {
             composite_group();

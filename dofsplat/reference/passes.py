@@ -242,13 +242,12 @@ def resolve_pass(color_weights: list[np.ndarray], depth_opacity_ranges: list[np.
         present = dor[..., 3] >= EMPTY_COVERAGE
         w = np.where(present, dor[..., 3], 1.0)
         lw = np.where(open_group, link_dor[..., 3], 1.0)
-        # the gap in mean depth, in same-surface limits
         gap = dor[..., 0] / w - link_dor[..., 0] / lw
         limit = LAYER_MERGE_RANGES * (dor[..., 2] / w + link_dor[..., 2] / lw)
-        limits = np.where(limit > 0, gap / np.where(limit > 0, limit, 1.0),
-                          np.where(gap > 0, np.inf, 0.0))
-        same = open_group & (limits <= 1.0)
+        same = open_group & (gap <= limit)
         starts = present & open_group & ~same
+        # the gap in limits: past the fade where the limit is 0
+        limits = np.where(limit > 0, gap / np.where(limit > 0, limit, 1.0), 1.0 + LAYER_MERGE_FADE)
         share = free_share(limits, dor[..., 2] / w, link_dor[..., 2] / lw)
         composite_group(starts)
         group_free_share[starts] = share[starts]
